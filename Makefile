@@ -1,0 +1,44 @@
+# valvepetsc — every install step lives here, so a clean Debian 12 clone needs only
+# `make run` or `make test`.
+SHELL := /bin/bash
+VENV := .venv
+PY := $(VENV)/bin/python
+PETSC_DIR := /usr/lib/petscdir/petsc3.18/x86_64-linux-gnu-real
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+APT_PKGS := python3-petsc4py-real python3-petsc4py python3-mpi4py python3-venv \
+            python3-dev libopenblas0-pthread openmpi-bin
+export PETSC_DIR
+export OMPI_ALLOW_RUN_AS_ROOT := 1
+export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
+export OMPI_MCA_rmaps_base_oversubscribe := 1
+export OMP_NUM_THREADS := 1
+export OPENBLAS_NUM_THREADS := 1
+export NUMBA_CACHE_DIR := $(CURDIR)/.numba_cache
+MPIRUN := mpirun -n 2
+PETSC_OPTIONS_ARG ?=
+
+.PHONY: help install run test test-serial test-mpi bench dfg-2d1 dfg-2d2 lint clean
+help:                       ## list the targets
+	@grep -E '^[a-z0-9-]+:.*##' $(MAKEFILE_LIST) | sed 's/:.*##/\t/'
+
+$(VENV)/.apt-done:
+	@if ! dpkg -s $(APT_PKGS) >/dev/null 2>&1; then \
+	  $(SUDO) apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends $(APT_PKGS); \
+	fi
+	/usr/bin/python3 -m venv --system-site-packages $(VENV)
+	# Debian's petsc4py sits under PETSC_DIR; put it on the venv's path for good.
+	echo "$(PETSC_DIR)/lib/python3/dist-packages" > \
+	  $$($(VENV)/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")/petsc-debian.pth
+	touch $@
+
+$(VENV)/.pip-done: $(VENV)/.apt-done pyproject.toml
+	/usr/bin/python3 -c "import numpy; print('numpy==' + numpy.__version__)" > $(VENV)/constraints.txt
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -c $(VENV)/constraints.txt numba gmsh meshio h5py pytest matplotlib hypothesis
+	$(PY) -m pip install -q -c $(VENV)/constraints.txt --no-deps --no-build-isolation -e . || \
+	  $(PY) -m pip install -q -c $(VENV)/constraints.txt -e .
+	$(PY) -c "import petsc4py, mpi4py, numba, gmsh, meshio, h5py, matplotlib; from petsc4py import PETSc"
+	touch $@
+
+install: $(VENV)/.pip-done  ## apt + venv + pip (skipped when done)

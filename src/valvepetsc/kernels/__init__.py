@@ -1,0 +1,1 @@
+"""Numba kernels: element residuals and Jacobians, one fixed calling convention."""
