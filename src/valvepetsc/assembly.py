@@ -1,0 +1,171 @@
+"""Sparsity once per mesh, numba scatter of element arrays per Newton iteration.
+
+A *term* is any object with ``dofs`` — an (ne, nd) int64 array of the global dofs of
+each of its "elements" (−1 for an unused slot) — and
+``element_arrays(x, cells) -> (A, b)``: element Jacobians (k, nd, nd) and residuals
+(k, nd) of the elements ``cells`` at the full global state ``x``.  Residual
+convention: F(x) = 0 with A = dF/dx.  Fluid, solid, FSI coupling and contact are
+separate terms; the :class:`Assembler` adds them and replaces Dirichlet rows by
+``x_i − g_i``.  Each rank computes only the elements touching its own rows, so no
+communication is needed beyond having ``x`` everywhere.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, Sequence
+
+import numpy as np
+from numba import njit
+
+
+class Term(Protocol):
+    dofs: np.ndarray
+
+    def element_arrays(self, x: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        ...
+
+
+@dataclass(frozen=True, eq=False)
+class Pattern:
+    """CSR sparsity of the owned rows ``[r0, r1)`` and the element → slot maps."""
+
+    n: int
+    r0: int
+    r1: int
+    indptr: np.ndarray  # (n_owned + 1,) int32
+    indices: np.ndarray  # global columns, int32
+    diag: np.ndarray  # (n_owned,) slot of each diagonal entry
+    cells: tuple  # per term: element ids touching owned rows
+    rows: tuple  # per term: (k, nd) local row of each dof, −1 if not owned
+    slots: tuple  # per term: (k, nd, nd) CSR slot, −1 if row not owned
+
+
+def build_pattern(n: int, r0: int, r1: int, dofs_list: Sequence[np.ndarray]) -> Pattern:
+    """Build the CSR pattern of rows ``[r0, r1)`` from the terms' dof arrays."""
+    nown = r1 - r0
+    cells, rows, keys_all = [], [], [np.arange(nown, dtype=np.int64) * n + np.arange(r0, r1)]
+    for dofs in dofs_list:
+        dofs = np.asarray(dofs, dtype=np.int64)
+        owned = (dofs >= r0) & (dofs < r1)
+        c = np.flatnonzero(owned.any(axis=1))
+        d = dofs[c]
+        r = np.where(owned[c], d - r0, -1)
+        cells.append(c)
+        rows.append(r)
+        keys_all.append(_pair_keys(r, d, n))
+    keys = np.unique(np.concatenate(keys_all))
+    row_of = keys // n
+    indptr = np.zeros(nown + 1, dtype=np.int64)
+    np.add.at(indptr, row_of + 1, 1)
+    indptr = np.cumsum(indptr)
+    indices = (keys % n).astype(np.int32)
+    slots = tuple(_slots(r, np.asarray(dofs, np.int64)[c], keys, n) for r, c, dofs in zip(rows, cells, dofs_list))
+    diag = np.searchsorted(keys, np.arange(nown, dtype=np.int64) * n + np.arange(r0, r1))
+    return Pattern(n, r0, r1, indptr.astype(np.int32), indices, diag, tuple(cells), tuple(rows), slots)
+
+
+@njit(cache=True)
+def _pair_keys(rows, dofs, n):
+    k, nd = rows.shape
+    out = np.empty(k * nd * nd, dtype=np.int64)
+    m = 0
+    for e in range(k):
+        for i in range(nd):
+            r = rows[e, i]
+            if r < 0:
+                continue
+            for j in range(nd):
+                c = dofs[e, j]
+                if c >= 0:
+                    out[m] = r * n + c
+                    m += 1
+    return out[:m]
+
+
+@njit(cache=True)
+def _slots(rows, dofs, keys, n):
+    k, nd = rows.shape
+    out = np.full((k, nd, nd), -1, dtype=np.int64)
+    for e in range(k):
+        for i in range(nd):
+            r = rows[e, i]
+            if r < 0:
+                continue
+            for j in range(nd):
+                c = dofs[e, j]
+                if c >= 0:
+                    out[e, i, j] = np.searchsorted(keys, r * n + c)
+    return out
+
+
+@njit(cache=True)
+def scatter(data, F, rows, slots, A, b):
+    """Add element arrays into CSR ``data`` and the owned residual ``F``."""
+    k, nd = rows.shape
+    for e in range(k):
+        for i in range(nd):
+            r = rows[e, i]
+            if r < 0:
+                continue
+            F[r] += b[e, i]
+            for j in range(nd):
+                s = slots[e, i, j]
+                if s >= 0:
+                    data[s] += A[e, i, j]
+
+
+@njit(cache=True)
+def _replace_rows(data, F, indptr, diag, rows_local, x_owned, g):
+    for m in range(rows_local.size):
+        r = rows_local[m]
+        for s in range(indptr[r], indptr[r + 1]):
+            data[s] = 0.0
+        data[diag[r]] = 1.0
+        F[r] = x_owned[r] - g[m]
+
+
+@dataclass(eq=False)
+class Dirichlet:
+    """Rows replaced by ``x_i − g_i`` (global dof numbers and values; values may change)."""
+
+    dofs: np.ndarray
+    values: np.ndarray
+
+    @staticmethod
+    def empty() -> "Dirichlet":
+        return Dirichlet(np.zeros(0, np.int64), np.zeros(0))
+
+
+class Assembler:
+    """Residual and Jacobian of a sum of terms on one pattern (built once per mesh)."""
+
+    def __init__(self, layout, terms: Sequence[Term], dirichlet: Dirichlet | None = None):
+        self.layout = layout
+        self.terms = list(terms)
+        self.dirichlet = dirichlet or Dirichlet.empty()
+        self.pattern = build_pattern(layout.size, layout.r0, layout.r1, [t.dofs for t in self.terms])
+        d = np.asarray(self.dirichlet.dofs, dtype=np.int64)
+        if len(np.unique(d)) != len(d):
+            raise ValueError("a dof is constrained twice by Dirichlet conditions")
+        self._own_bc = np.flatnonzero((d >= layout.r0) & (d < layout.r1))
+
+    def raw(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Owned residual and CSR values of the terms alone (no Dirichlet rows)."""
+        p = self.pattern
+        data = np.zeros(len(p.indices))
+        F = np.zeros(p.r1 - p.r0)
+        for term, cells, rows, slots in zip(self.terms, p.cells, p.rows, p.slots):
+            if len(cells):
+                A, b = term.element_arrays(x, cells)
+                scatter(data, F, rows, slots, A, b)
+        return F, data
+
+    def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Owned residual F(x) and CSR Jacobian values at the full state ``x``."""
+        F, data = self.raw(x)
+        p = self.pattern
+        d = self.dirichlet
+        own = self._own_bc
+        _replace_rows(data, F, p.indptr, p.diag, d.dofs[own] - p.r0, x[p.r0:p.r1], d.values[own])
+        return F, data

@@ -1,0 +1,121 @@
+"""The fluid terms on a P2+–P1disc mesh: Navier–Stokes cells and boundary pressure.
+
+Global fluid dofs: velocity node ``a`` component ``c`` → ``offset_uf + 2a + c``;
+pressure dof ``m`` of triangle ``t`` → ``offset_pf + 3t + m``.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from valvepetsc.fem import elements, quadrature
+from valvepetsc.kernels.fluid import NDOF, fluid_cells
+from valvepetsc.mesh import TriMesh
+
+
+def fluid_sizes(mesh: TriMesh) -> dict[str, int]:
+    """Field sizes of the fluid unknowns on ``mesh``."""
+    return {"uf": 2 * mesh.n_p2plus, "pf": 3 * mesh.nt}
+
+
+def velocity_dofs(layout, nodes: np.ndarray, comp: int) -> np.ndarray:
+    """Global dofs of component ``comp`` of the velocity at P2+ ``nodes``."""
+    return layout.offset["uf"] + 2 * np.asarray(nodes, dtype=np.int64) + comp
+
+
+class FluidTerm:
+    """Backward-Euler ALE Navier–Stokes on every triangle (Eqs. 1–3, 19).
+
+    Parameters
+    ----------
+    mesh, layout : the (adapted) mesh and the global numbering.
+    rho, eta : density and dynamic viscosity (SI).
+    dt : time step, or ``None`` for the steady equations.
+    force : optional body force per volume, ``force(x) -> (…, 2)`` at points (…, 2).
+    degree : quadrature degree (8 integrates the convective term exactly on straight cells).
+
+    The state at tⁿ is ``u_old`` and ``u_grid`` ((n_p2plus, 2) nodal arrays).
+    """
+
+    def __init__(self, mesh: TriMesh, layout, rho: float, eta: float, dt: float | None = None,
+                 force: Callable[[np.ndarray], np.ndarray] | None = None, degree: int = 8):
+        self.mesh, self.layout = mesh, layout
+        self.rho, self.eta = float(rho), float(eta)
+        self.inv_dt = 0.0 if dt is None else 1.0 / float(dt)
+        self.force = force
+        nodes = mesh.cell_nodes()
+        self.nodes = nodes
+        udofs = layout.offset["uf"] + 2 * nodes[:, :, None] + np.arange(2)
+        pdofs = layout.offset["pf"] + 3 * np.arange(mesh.nt)[:, None] + np.arange(3)
+        self.dofs = np.concatenate([udofs.reshape(mesh.nt, 14), pdofs], axis=1)
+        self.coords = np.ascontiguousarray(mesh.cell_coords())
+        self.xc, self.h = elements.p1disc_scale(self.coords[:, :3])
+        X, self.qw = quadrature.triangle(degree)
+        self.phi, self.dphi = elements.p2plus(X)
+        self.geo, self.dgeo = elements.p2(X)
+        self.qX = X
+        self.u_old = np.zeros((mesh.n_p2plus, 2))
+        self.u_grid = np.zeros((mesh.n_p2plus, 2))
+
+    def element_arrays(self, x: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        k = len(cells)
+        d = self.dofs[cells]
+        ue = x[d[:, :14]].reshape(k, 7, 2)
+        pe = x[d[:, 14:]]
+        nodes = self.nodes[cells]
+        coords = self.coords[cells]
+        if self.force is None:
+            force = np.zeros((k, len(self.qw), 2))
+        else:
+            force = np.ascontiguousarray(self.force(elements.geometry_map(coords, self.qX)))
+        A = np.empty((k, NDOF, NDOF))
+        b = np.empty((k, NDOF))
+        fluid_cells(coords, ue, self.u_old[nodes], self.u_grid[nodes], pe, self.xc[cells],
+                    self.h[cells], force, self.rho, self.eta, self.inv_dt, self.qw, self.phi,
+                    self.dphi, self.geo, self.dgeo, A, b)
+        return A, b
+
+    def velocity(self, x: np.ndarray) -> np.ndarray:
+        """(n_p2plus, 2) nodal velocity from the global state."""
+        s = self.layout.field_slice("uf")
+        return x[s].reshape(-1, 2)
+
+    def pressure(self, x: np.ndarray) -> np.ndarray:
+        """(nt, 3) P1disc pressure dofs from the global state."""
+        s = self.layout.field_slice("pf")
+        return x[s].reshape(-1, 3)
+
+
+class PressureTerm:
+    """Natural condition σ·n = −p(t) n on a boundary part (Eq. 21): residual + p ∫ w·n."""
+
+    def __init__(self, mesh: TriMesh, layout, boundary: str, pressure: Callable[[float], float]):
+        self.pressure = pressure
+        self.t = 0.0
+        edges = mesh.boundary_edges(boundary)
+        # orient each boundary edge as its triangle does (domain on the left)
+        tri_of = np.full(mesh.ne, -1)
+        loc_of = np.zeros(mesh.ne, dtype=np.int64)
+        for k in range(3):
+            tri_of[mesh.tri_edges[:, k]] = np.arange(mesh.nt)
+            loc_of[mesh.tri_edges[:, k]] = k
+        t, k = tri_of[edges], loc_of[edges]
+        a = mesh.triangles[t, k]
+        bv = mesh.triangles[t, (k + 1) % 3]
+        nodes = np.column_stack([a, bv, mesh.nv + edges])
+        self.dofs = (layout.offset["uf"] + 2 * nodes[:, :, None] + np.arange(2)).reshape(-1, 6)
+        xa, xb, xm = mesh.points[a], mesh.points[bv], mesh.midpoints[edges]
+        s, w = quadrature.gauss_line(4)
+        N = np.column_stack([(1 - s) * (1 - 2 * s), s * (2 * s - 1), 4 * s * (1 - s)])
+        dN = np.column_stack([4 * s - 3, 4 * s - 1, 4 - 8 * s])
+        tang = dN[None, :, 0, None] * xa[:, None] + dN[None, :, 1, None] * xb[:, None] \
+            + dN[None, :, 2, None] * xm[:, None]  # (m, nq, 2)
+        normal_ds = np.stack([tang[..., 1], -tang[..., 0]], axis=-1)
+        # ∫ φ_i n ds per edge node i and component: (m, 3, 2)
+        self._wn = np.einsum("q,qi,mqc->mic", w, N, normal_ds).reshape(-1, 6)
+
+    def element_arrays(self, x, cells):
+        k = len(cells)
+        return np.zeros((k, 6, 6)), self.pressure(self.t) * self._wn[cells]

@@ -1,0 +1,104 @@
+"""The thin PETSc exit: matrices and vectors from a :class:`~valvepetsc.assembly.Pattern`,
+the options database, and profiling events.
+
+Precedence of solver options: :data:`DEFAULTS` < run file ``[petsc]`` table < command
+line (and ``pytest --petsc-options``).  Options this module inserts are removed after
+the solve, so nothing leaks into the next solver.
+"""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+from types import MappingProxyType
+from typing import Iterator, Mapping
+
+from petsc4py import PETSc
+
+import numpy as np
+
+DEFAULTS = MappingProxyType(
+    {
+        "snes_type": "newtonls",
+        "snes_linesearch_type": "basic",
+        "snes_rtol": 1e-10,
+        "snes_atol": 1e-10,
+        "snes_stol": 1e-14,
+        "snes_max_it": 25,
+        "ksp_type": "preonly",
+        "pc_type": "lu",
+        "pc_factor_mat_solver_type": "mumps",
+        "mat_mumps_icntl_14": 200,
+    }
+)
+
+EVENTS = {name: PETSc.Log.Event(name) for name in ("adapt", "map", "assemble", "factorise", "solve")}
+
+
+def _key(name: str) -> str:
+    return name.lstrip("-")
+
+
+@contextmanager
+def options(prefix: str, *layers: Mapping[str, object]) -> Iterator[PETSc.Options]:
+    """Insert option ``layers`` (later wins) under ``prefix`` unless already set.
+
+    Options already in the database (command line, ``--petsc-options``) win over all
+    layers.  What was inserted is removed on exit.
+    """
+    opts = PETSc.Options()
+    merged: dict[str, object] = {}
+    for layer in layers:
+        merged.update({_key(k): v for k, v in layer.items()})
+    inserted = []
+    for k, v in merged.items():
+        name = prefix + k
+        if not opts.hasName(name):
+            opts.setValue(name, _value(v))
+            inserted.append(name)
+    try:
+        yield opts
+    finally:
+        for name in inserted:
+            opts.delValue(name)
+
+
+def _value(v: object) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return "" if v is None else str(v)
+
+
+def create_matrix(pattern, comm) -> PETSc.Mat:
+    """AIJ matrix preallocated from the CSR pattern of the owned rows.  Collective."""
+    nloc = pattern.r1 - pattern.r0
+    A = PETSc.Mat().create(comm=comm)
+    A.setSizes(((nloc, pattern.n), (nloc, pattern.n)))
+    A.setType(PETSc.Mat.Type.AIJ)
+    A.setPreallocationCSR((pattern.indptr, pattern.indices))
+    A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
+    return A
+
+
+def set_matrix_values(A: PETSc.Mat, pattern, data: np.ndarray) -> None:
+    """Hand the CSR values of the owned rows to ``A`` and assemble.  Collective."""
+    A.zeroEntries()
+    A.setValuesCSR(pattern.indptr, pattern.indices, data, addv=PETSc.InsertMode.INSERT_VALUES)
+    A.assemble()
+
+
+def create_vector(layout) -> PETSc.Vec:
+    """Distributed vector with the layout's ownership.  Collective."""
+    v = PETSc.Vec().createMPI((layout.n_owned, layout.size), comm=layout.comm)
+    return v
+
+
+class Gather:
+    """Copy a distributed vector to a full numpy array on every rank.  Collective."""
+
+    def __init__(self, vec: PETSc.Vec):
+        self._scatter, self._full = PETSc.Scatter.toAll(vec)
+
+    def __call__(self, vec: PETSc.Vec) -> np.ndarray:
+        self._scatter.scatter(vec, self._full, addv=PETSc.InsertMode.INSERT_VALUES,
+                              mode=PETSc.ScatterMode.FORWARD)
+        return self._full.getArray(readonly=True).copy()
