@@ -13,7 +13,9 @@ bubble``.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
+from pathlib import Path
 from types import MappingProxyType
 from typing import Mapping
 
@@ -108,6 +110,33 @@ class TriMesh:
         return TriMesh(**kw)
 
 
+def rectangle(nx: int, ny: int, x0: float = 0.0, x1: float = 1.0, y0: float = 0.0,
+              y1: float = 1.0) -> TriMesh:
+    """Structured criss-cross-free triangulation of a rectangle (alternating diagonals).
+
+    Boundary parts: ``left``, ``right``, ``bottom``, ``top``.
+    """
+    xs, ys = np.linspace(x0, x1, nx + 1), np.linspace(y0, y1, ny + 1)
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    pts = np.column_stack([X.ravel(), Y.ravel()])
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+    i, j = i.ravel(), j.ravel()
+    a, b = i * (ny + 1) + j, (i + 1) * (ny + 1) + j
+    c, d = b + 1, a + 1
+    even = (i + j) % 2 == 0
+    t1 = np.where(even[:, None], np.column_stack([a, b, c]), np.column_stack([a, b, d]))
+    t2 = np.where(even[:, None], np.column_stack([a, c, d]), np.column_stack([b, c, d]))
+    node = lambda ii, jj: ii * (ny + 1) + jj  # noqa: E731
+    ax, ay = np.arange(nx), np.arange(ny)
+    boundary = {
+        "bottom": np.column_stack([node(ax, 0), node(ax + 1, 0)]),
+        "top": np.column_stack([node(ax, ny), node(ax + 1, ny)]),
+        "left": np.column_stack([node(0, ay), node(0, ay + 1)]),
+        "right": np.column_stack([node(nx, ay), node(nx, ay + 1)]),
+    }
+    return from_triangles(pts, np.concatenate([t1, t2]), boundary)
+
+
 def build_edges(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unique edges and the triangle→edge map of a triangulation (local edge k: k→k+1)."""
     tri = np.asarray(triangles, dtype=np.int64)
@@ -169,3 +198,74 @@ def from_triangles(
             raise MeshError(f"boundary '{name}' has {int((~hit).sum())} edges not in the mesh")
         tags[order[pos]] = ids[name]
     return TriMesh(points, tri, edges, tri_edges, mid, tags, MappingProxyType(ids))
+
+
+def read_msh(path: str | os.PathLike) -> TriMesh:
+    """Read a gmsh ``.msh`` file into a :class:`TriMesh`, keeping curved edges (§4.1.3).
+
+    Parameters
+    ----------
+    path : gmsh file (any version meshio reads) with ``triangle`` or ``triangle6`` cells
+        and ``line``/``line3`` boundary cells in named physical groups.
+
+    Returns
+    -------
+    The mesh: nodes not on a triangle corner are dropped (geometry points, midside
+    nodes), every edge's midside node is the gmsh one of a ``triangle6`` (matched by the
+    edge's vertex pair, since triangles may be reoriented) or the chord midpoint of a
+    ``triangle``; each 1D physical group is a boundary part named as in the file, with
+    the gmsh physical tag as its id.
+
+    Raises
+    ------
+    MeshError
+        If the file is missing or unreadable, or holds no triangles.
+    """
+    import meshio
+
+    if not Path(path).is_file():
+        raise MeshError(f"mesh file not found: {path}")
+    try:
+        msh = meshio.read(path, file_format="gmsh")
+    except meshio.ReadError as err:
+        raise MeshError(f"cannot read mesh file {path}: {err}") from err
+    physical = msh.cell_data.get("gmsh:physical", [None] * len(msh.cells))
+    names = {int(tag): name for name, (tag, dim) in msh.field_data.items() if dim == 1}
+    corners, quadratic, lines, ids = [], [], {}, {}
+    for block, tags in zip(msh.cells, physical):
+        if block.type in ("triangle", "triangle6"):
+            corners.append(block.data[:, :3])
+            if block.type == "triangle6":
+                quadratic.append(block.data)
+        elif block.type in ("line", "line3") and tags is not None:
+            for tag in np.unique(tags):
+                name = names.get(int(tag), str(int(tag)))
+                ids[name] = int(tag)
+                lines.setdefault(name, []).append(block.data[tags == tag, :2])
+    if not corners:
+        raise MeshError(f"mesh file {path} holds no triangles")
+    tri = np.concatenate(corners).astype(np.int64)
+    used = np.unique(tri)
+
+    def renumber(nodes: np.ndarray, what: str) -> np.ndarray:
+        pos = np.minimum(np.searchsorted(used, nodes), len(used) - 1)
+        if np.any(used[pos] != nodes):
+            raise MeshError(f"{what} in {path} has nodes on no triangle corner")
+        return pos
+
+    boundary = {n: renumber(np.concatenate(b).astype(np.int64), f"boundary '{n}'")
+                for n, b in lines.items()}
+    mesh = from_triangles(msh.points[used], renumber(tri, "triangles"), boundary,
+                          tag_ids=ids)
+    if not quadratic:
+        return mesh
+    cells = np.concatenate(quadratic).astype(np.int64)
+    ends = renumber(cells[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), "triangles")
+    ends = np.sort(ends, axis=1)
+    mid_nodes = cells[:, 3:6].ravel()
+    keys = ends[:, 0] * mesh.nv + ends[:, 1]
+    ekeys = mesh.edges[:, 0] * mesh.nv + mesh.edges[:, 1]  # sorted, as built
+    pos = np.searchsorted(ekeys, keys)
+    midpoints = mesh.midpoints.copy()
+    midpoints[pos] = msh.points[mid_nodes, :2]
+    return mesh.replace(midpoints=midpoints)
