@@ -42,3 +42,7 @@ $(VENV)/.pip-done: $(VENV)/.apt-done pyproject.toml
 	touch $@
 
 install: $(VENV)/.pip-done  ## apt + venv + pip (skipped when done)
+
+.PHONY: meshes
+meshes: $(VENV)/.pip-done  ## base fluid meshes (gmsh) → meshes/*.msh
+	$(PY) -m valvepetsc.geometry meshes dfg slab mitral_coarse mitral_coarse+ mitral_fine

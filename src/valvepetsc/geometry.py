@@ -1,0 +1,316 @@
+"""Base fluid meshes of the benchmarks and of the experiments of §5, built with gmsh.
+
+Every builder writes a gmsh ``.msh`` (format 4.1) with a *named* physical group for each
+boundary part and one (``fluid``) for the surface, so run files refer to ``inlet``,
+``wall``, ``axis``…  Triangles are second order (6 nodes); on curved CAD boundaries (the
+DFG cylinder) gmsh places the midside nodes on the curve, which the P2 geometry map of
+:mod:`valvepetsc.fem.elements` then follows (§4.1.3).  The channels of §5 have straight
+boundaries only; they are written with 6-node triangles too, for one reader path.
+
+Meshing is deterministic: one thread, fixed algorithm (Frontal-Delaunay), sizes given by
+a background field only, no configuration files read.  The leaflet itself is *not* in
+the base mesh: the cut-cell adapter (§4.1.1) cuts it in at every step.
+
+Run ``python -m valvepetsc.geometry DIR`` to write every case of :data:`CASES` as
+``DIR/<name>.msh``.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from functools import partial
+from pathlib import Path
+from types import MappingProxyType
+from typing import NamedTuple
+
+import gmsh
+
+from valvepetsc.mesh import MeshError
+
+PathLike = str | os.PathLike
+
+
+class _ChannelSizes(NamedTuple):
+    """Element sizes of a channel: in the fine zone, far from it, and the transition."""
+
+    h_zone: float
+    h_far: float
+    transition: float
+
+
+@contextmanager
+def _session(name: str) -> Iterator[None]:
+    """Open a quiet, deterministic gmsh session holding one model; finalize after."""
+    gmsh.initialize(["", "-v", "0"], readConfigFiles=False, interruptible=False)
+    try:
+        for option, value in (
+            ("General.NumThreads", 1),
+            ("Mesh.Algorithm", 6),
+            ("Mesh.MeshSizeExtendFromBoundary", 0),
+            ("Mesh.MeshSizeFromPoints", 0),
+            ("Mesh.MeshSizeFromCurvature", 0),
+            ("Mesh.MshFileVersion", 4.1),
+        ):
+            gmsh.option.setNumber(option, value)
+        gmsh.model.add(name)
+        yield
+    finally:
+        gmsh.finalize()
+
+
+def _write(path: PathLike, groups: dict[str, list[int]], surfaces: list[int]) -> Path:
+    """Name the physical groups, mesh with 6-node triangles and write ``path``."""
+    gmsh.model.geo.synchronize()
+    for name, curves in groups.items():
+        gmsh.model.addPhysicalGroup(1, curves, name=name)
+    gmsh.model.addPhysicalGroup(2, surfaces, name="fluid")
+    gmsh.model.mesh.generate(2)
+    gmsh.model.mesh.setOrder(2)
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    gmsh.write(str(out))
+    return out
+
+
+def _polyline(xy: list[tuple[float, float]]) -> tuple[list[int], list[int]]:
+    """Points and the closed chain of lines through ``xy`` (counter-clockwise)."""
+    pts = [gmsh.model.geo.addPoint(x, y, 0.0) for x, y in xy]
+    lines = [gmsh.model.geo.addLine(pts[i], pts[(i + 1) % len(pts)]) for i in range(len(pts))]
+    return pts, lines
+
+
+def _zone_field(x0: float, x1: float, height: float, sizes: _ChannelSizes) -> None:
+    """Background size: ``h_zone`` over x ∈ [x0, x1], growing linearly to ``h_far``."""
+    f = gmsh.model.mesh.field.add("Box")
+    for key, value in (
+        ("VIn", sizes.h_zone),
+        ("VOut", sizes.h_far),
+        ("XMin", x0),
+        ("XMax", x1),
+        ("YMin", -height),
+        ("YMax", 2.0 * height),
+        ("Thickness", sizes.transition),
+    ):
+        gmsh.model.mesh.field.setNumber(f, key, value)
+    gmsh.model.mesh.field.setAsBackgroundMesh(f)
+
+
+def _channel(
+    path: PathLike,
+    length: float,
+    height: float,
+    zone: tuple[float, float],
+    sizes: _ChannelSizes,
+    layer: tuple[float, int] | None = None,
+) -> Path:
+    """Mesh the channel [0, length] × [0, height] with a finer zone in x.
+
+    Groups: ``inlet`` (x = 0), ``outlet`` (x = length), ``wall`` (y = height),
+    ``axis`` (y = 0).  With ``layer = (thickness, n)`` a strip [zone] × [0, thickness]
+    along the axis is meshed as one layer of 2 (n − 1) structured triangles.
+    """
+    x0, x1 = zone
+    if not 0.0 < x0 < x1 < length:
+        raise MeshError(f"fine zone {zone} not inside the channel [0, {length}]")
+    if layer is None:
+        _, (axis, outlet, wall, inlet) = _polyline(
+            [(0.0, 0.0), (length, 0.0), (length, height), (0.0, height)]
+        )
+        loop = gmsh.model.geo.addCurveLoop([axis, outlet, wall, inlet])
+        surfaces = [gmsh.model.geo.addPlaneSurface([loop])]
+        axis_parts = [axis]
+    else:
+        delta, n = layer
+        if not 0.0 < delta < height:
+            raise MeshError(f"layer thickness {delta} not inside (0, {height})")
+        # Outer boundary with the strip's upper side in place of the axis over the zone.
+        p, (a0, up0, top_s, down1, a1, outlet, wall, inlet) = _polyline(
+            [(0.0, 0.0), (x0, 0.0), (x0, delta), (x1, delta), (x1, 0.0), (length, 0.0),
+             (length, height), (0.0, height)]
+        )
+        a_zone = gmsh.model.geo.addLine(p[1], p[4])
+        outer = gmsh.model.geo.addCurveLoop([a0, up0, top_s, down1, a1, outlet, wall, inlet])
+        strip = gmsh.model.geo.addCurveLoop([a_zone, -down1, -top_s, -up0])
+        main = gmsh.model.geo.addPlaneSurface([outer])
+        thin = gmsh.model.geo.addPlaneSurface([strip])
+        for curve, nodes in ((a_zone, n), (top_s, n), (up0, 2), (down1, 2)):
+            gmsh.model.geo.mesh.setTransfiniteCurve(curve, nodes)
+        gmsh.model.geo.mesh.setTransfiniteSurface(thin, "Alternate", [p[1], p[4], p[3], p[2]])
+        surfaces = [main, thin]
+        axis_parts = [a0, a_zone, a1]
+    _zone_field(x0, x1, height, sizes)
+    groups = {"inlet": [inlet], "outlet": [outlet], "wall": [wall], "axis": axis_parts}
+    return _write(path, groups, surfaces)
+
+
+def dfg(path: PathLike, h: float = 0.04, h_cyl: float = 0.005, grading: float = 0.25) -> Path:
+    """Write the DFG 2D-1/2D-2 channel with its cylinder (Schäfer & Turek 1996).
+
+    Channel [0, 2.2] × [0, 0.41] minus the disc of radius 0.05 about (0.2, 0.2).  The
+    element size is ``h_cyl`` on the cylinder and grows linearly with the distance to it,
+    reaching ``h`` at distance ``grading``.  The cylinder's midside nodes lie on the
+    circle, so curved P2 cells represent it to O(h_cyl⁴) in area (§4.1.3).
+
+    Parameters
+    ----------
+    path : output ``.msh``.
+    h, h_cyl : far-field and cylinder element sizes; the defaults give 2860 triangles
+        (tests, coarse regression), ``h=0.01, h_cyl=0.0015`` 40040 (``dfg_fine``, bench).
+    grading : distance from the cylinder over which the size grows from h_cyl to h.
+
+    Returns
+    -------
+    The path written.  Groups: ``inlet`` (x = 0), ``outlet`` (x = 2.2), ``walls``
+    (y = 0 and y = 0.41), ``cylinder``; surface ``fluid``.
+    """
+    length, height, xc, yc, r = 2.2, 0.41, 0.2, 0.2, 0.05
+    with _session("dfg"):
+        _, (bottom, outlet, top, inlet) = _polyline(
+            [(0.0, 0.0), (length, 0.0), (length, height), (0.0, height)]
+        )
+        centre = gmsh.model.geo.addPoint(xc, yc, 0.0)
+        rim = [gmsh.model.geo.addPoint(xc + dx, yc + dy, 0.0)
+               for dx, dy in ((r, 0.0), (0.0, r), (-r, 0.0), (0.0, -r))]
+        arcs = [gmsh.model.geo.addCircleArc(rim[i], centre, rim[(i + 1) % 4]) for i in range(4)]
+        outer = gmsh.model.geo.addCurveLoop([bottom, outlet, top, inlet])
+        hole = gmsh.model.geo.addCurveLoop(arcs)
+        surface = gmsh.model.geo.addPlaneSurface([outer, hole])
+        gmsh.model.geo.synchronize()
+        dist = gmsh.model.mesh.field.add("Distance")
+        gmsh.model.mesh.field.setNumbers(dist, "CurvesList", arcs)
+        gmsh.model.mesh.field.setNumber(dist, "Sampling", 400)
+        size = gmsh.model.mesh.field.add("Threshold")
+        for key, value in (("InField", dist), ("SizeMin", h_cyl), ("SizeMax", h),
+                           ("DistMin", 0.0), ("DistMax", grading)):
+            gmsh.model.mesh.field.setNumber(size, key, value)
+        gmsh.model.mesh.field.setAsBackgroundMesh(size)
+        groups = {"inlet": [inlet], "outlet": [outlet], "walls": [bottom, top],
+                  "cylinder": arcs}
+        return _write(path, groups, [surface])
+
+
+def slab(
+    path: PathLike,
+    x_a: float = 0.10,
+    zone: tuple[float, float] = (-0.03, 0.04),
+    h_zone: float = 1.25e-3,
+    h_far: float = 4.0e-3,
+    transition: float = 0.02,
+) -> Path:
+    """Write the fluid channel of the slab experiment (§5.1, Fig. 7, Table 1).
+
+    H^f × W^f = 2 cm × 40 cm in metres: [0, 0.40] × [0, 0.02].  The leaflet (not in
+    this mesh, cut in by the adapter) is a straight strip attached to the top wall at
+    x = ``x_a`` with its tip at (x_a − 0.010, 0.001): W1^s = 1 cm of horizontal extent
+    upstream, H^s = 1.9 cm down to 0.1 cm above the axis, so it is 2.1 cm long.
+
+    The paper gives only "finer around the solid, coarser for the long inlet and
+    outlet" and 3402 triangles; the defaults (size 1.2 mm over x ∈ x_a + ``zone``,
+    growing linearly to 4 mm within ``transition``) give 3396 nearly isotropic
+    triangles, i.e. ≈ 17 base edges along the leaflet, which the cut (ε̂ = 0.2)
+    turns into the paper's 26–40 coupling elements.
+
+    Parameters
+    ----------
+    path : output ``.msh``.
+    x_a : x of the leaflet's attachment on the top wall [m].
+    zone : fine zone as offsets from ``x_a`` [m]; it covers the leaflet's sweep.
+    h_zone, h_far, transition : element sizes in and far from the zone and the length
+        of the linear growth between them [m].
+
+    Returns
+    -------
+    The path written.  Groups: ``inlet`` (x = 0), ``outlet`` (x = 0.40), ``wall``
+    (y = 0.02, no-slip), ``axis`` (y = 0, symmetry and rigid contact surface ∂Ω2^f);
+    surface ``fluid``.
+    """
+    with _session("slab"):
+        return _channel(path, 0.40, 0.02, (x_a + zone[0], x_a + zone[1]),
+                        _ChannelSizes(h_zone, h_far, transition))
+
+
+# Mitral meshes of §5.2 (Fig. 11): name → (sizes, whether the axis has a thin layer).
+_MITRAL = MappingProxyType({
+    "coarse": (_ChannelSizes(1.9e-3, 4.0e-3, 0.02), False),
+    "coarse+": (_ChannelSizes(1.9e-3, 4.0e-3, 0.02), True),
+    "fine": (_ChannelSizes(1.9e-3 / 2.5, 2.6e-3, 0.02), False),
+})
+
+
+def mitral(
+    path: PathLike,
+    resolution: str = "coarse",
+    x_a: float = 0.08,
+    zone: tuple[float, float] = (-0.03, 0.04),
+    layer: float = 2.0e-4,
+) -> Path:
+    """Write the fluid channel of the mitral-valve experiment (§5.2, Fig. 6/7, Table 1).
+
+    H^f × W^f = 1 cm × 24 cm in metres: [0, 0.24] × [0, 0.01].  The leaflet (cut in by
+    the adapter) hangs from the top wall (the annulus) at x = ``x_a``; H^s = 0.9 cm,
+    W1^s = 2 cm, so the fine zone x_a + ``zone`` covers its sweep either way.
+
+    The paper names three meshes and gives ≈ 900 (coarse+) and ≈ 3800 (fine) triangles
+    and "2.5 times as small" near the solid for fine.  Our choices:
+
+    - ``coarse``: 1.9 mm in the zone, growing to 4 mm within 2 cm: 822 triangles.
+    - ``coarse+``: the same plus one layer of structured triangles, ``layer`` = 0.2 mm
+      thick (about a tenth of the zone size), along the axis (the rigid contact wall)
+      over the zone: the "very thin layer of fluid elements along the fluid wall";
+      885 triangles.
+    - ``fine``: 0.76 mm (1.9/2.5) in the zone, growing to 2.6 mm: 3834 triangles.
+
+    Parameters
+    ----------
+    path : output ``.msh``.
+    resolution : ``"coarse"``, ``"coarse+"`` or ``"fine"``.
+    x_a : x of the leaflet's attachment on the top wall [m].
+    zone : fine zone as offsets from ``x_a`` [m].
+    layer : thickness of the coarse+ layer along the axis [m].
+
+    Returns
+    -------
+    The path written.  Groups: ``inlet`` (x = 0), ``outlet`` (x = 0.24), ``wall``
+    (y = 0.01), ``axis`` (y = 0, the contact wall); surface ``fluid``.
+    """
+    try:
+        sizes, with_layer = _MITRAL[resolution]
+    except KeyError:
+        raise MeshError(
+            f"unknown mitral resolution '{resolution}' (known: {', '.join(_MITRAL)})"
+        ) from None
+    x0, x1 = x_a + zone[0], x_a + zone[1]
+    n = round((x1 - x0) / sizes.h_zone) + 1
+    with _session(f"mitral_{resolution}"):
+        return _channel(path, 0.24, 0.01, (x0, x1), sizes,
+                        (layer, n) if with_layer else None)
+
+
+CASES: MappingProxyType[str, Callable[..., Path]] = MappingProxyType({
+    "dfg": dfg,
+    "dfg_fine": partial(dfg, h=0.01, h_cyl=0.0015),
+    "slab": slab,
+    "mitral_coarse": partial(mitral, resolution="coarse"),
+    "mitral_coarse+": partial(mitral, resolution="coarse+"),
+    "mitral_fine": partial(mitral, resolution="fine"),
+})
+"""Named base meshes: name → builder ``f(path, **kw)``."""
+
+
+def build(name: str, path: PathLike, **kw) -> Path:
+    """Write the base mesh ``name`` of :data:`CASES` to ``path`` (keywords override)."""
+    try:
+        builder = CASES[name]
+    except KeyError:
+        raise MeshError(f"unknown mesh '{name}' (known: {', '.join(CASES)})") from None
+    return builder(path, **kw)
+
+
+if __name__ == "__main__":
+    # python -m valvepetsc.geometry DIR [NAME ...]: write DIR/NAME.msh (all by default).
+    out_dir, *names = sys.argv[1:] or ["meshes"]
+    for case in names or [c for c in CASES if c != "dfg_fine"]:
+        print(build(case, Path(out_dir) / f"{case}.msh"))

@@ -1,0 +1,154 @@
+"""Base meshes of geometry.py and the .msh reader (§5.1, §5.2, DFG; curved cells §4.1.3)."""
+
+from __future__ import annotations
+
+import meshio
+import numpy as np
+import pytest
+
+from valvepetsc import geometry
+from valvepetsc.fem.elements import geometry_jacobian
+from valvepetsc.fem.quadrature import gauss_line, triangle
+from valvepetsc.mesh import MeshError, TriMesh, read_msh
+
+DFG_AREA = 2.2 * 0.41 - np.pi * 0.05**2
+
+
+def _area_and_min_det(mesh: TriMesh) -> tuple[float, float]:
+    X, w = triangle(4)
+    J = geometry_jacobian(mesh.cell_coords(), X)
+    det = J[..., 0, 0] * J[..., 1, 1] - J[..., 0, 1] * J[..., 1, 0]
+    return float((det * w).sum()), float(det.min())
+
+
+def _straight(mesh: TriMesh) -> TriMesh:
+    return mesh.replace(midpoints=mesh.points[mesh.edges].mean(axis=1))
+
+
+def _length(mesh: TriMesh, edges: np.ndarray) -> float:
+    """Length of quadratic edges x(s) through end, midside, end node at s = 0, ½, 1."""
+    a, b = mesh.points[mesh.edges[edges, 0]], mesh.points[mesh.edges[edges, 1]]
+    m = mesh.midpoints[edges]
+    s, w = gauss_line(8)
+    return sum(
+        wq * np.linalg.norm(a * (4 * q - 3) + b * (4 * q - 1) + m * (4 - 8 * q), axis=1).sum()
+        for q, wq in zip(s, w)
+    )
+
+
+@pytest.fixture(scope="module")
+def dfg(tmp_path_factory) -> TriMesh:
+    return read_msh(geometry.build("dfg", tmp_path_factory.mktemp("dfg") / "dfg.msh"))
+
+
+def test_dfg_area_needs_curved_cells(dfg):
+    curved, det_min = _area_and_min_det(dfg)
+    straight, _ = _area_and_min_det(_straight(dfg))
+    err_curved = abs(curved - DFG_AREA) / DFG_AREA
+    err_straight = abs(straight - DFG_AREA) / DFG_AREA
+    assert 1000 <= dfg.nt <= 3000
+    assert err_curved <= 1e-7
+    assert err_straight > 10 * err_curved
+    assert det_min > 0.0
+
+
+def test_dfg_cylinder_perimeter_and_names(dfg):
+    assert set(dfg.tag_names) == {"inlet", "outlet", "walls", "cylinder"}
+    perimeter = _length(dfg, dfg.boundary_edges("cylinder"))
+    assert perimeter == pytest.approx(2 * np.pi * 0.05, rel=1e-6)
+    assert _length(dfg, dfg.boundary_edges("inlet")) == pytest.approx(0.41, rel=1e-12)
+    assert _length(dfg, dfg.boundary_edges("walls")) == pytest.approx(4.4, rel=1e-12)
+
+
+def test_slab_default(tmp_path):
+    mesh = read_msh(geometry.build("slab", tmp_path / "slab.msh"))
+    assert abs(mesh.nt - 3402) <= 0.03 * 3402
+    assert set(mesh.tag_names) == {"inlet", "outlet", "wall", "axis"}
+    np.testing.assert_allclose(mesh.points.min(axis=0), [0.0, 0.0], atol=1e-14)
+    np.testing.assert_allclose(mesh.points.max(axis=0), [0.40, 0.02], rtol=1e-14)
+    y_axis = mesh.points[mesh.edges[mesh.boundary_edges("axis")]][..., 1]
+    assert np.all(y_axis == 0.0)
+    assert _area_and_min_det(mesh)[0] == pytest.approx(0.40 * 0.02, rel=1e-12)
+
+
+def test_mitral_resolutions(tmp_path):
+    nt = {}
+    for res in ("coarse", "coarse+", "fine"):
+        mesh = read_msh(geometry.mitral(tmp_path / f"{res}.msh", res))
+        assert set(mesh.tag_names) == {"inlet", "outlet", "wall", "axis"}
+        area, det_min = _area_and_min_det(mesh)
+        assert area == pytest.approx(0.24 * 0.01, rel=1e-12) and det_min > 0.0
+        nt[res] = mesh.nt
+    assert 300 <= nt["coarse"] <= 850
+    assert 850 <= nt["coarse+"] <= 950 and nt["coarse+"] > nt["coarse"]
+    assert 3500 <= nt["fine"] <= 4100
+
+
+def test_builds_are_deterministic(tmp_path):
+    a = geometry.build("mitral_coarse+", tmp_path / "a.msh").read_bytes()
+    b = geometry.build("mitral_coarse+", tmp_path / "b.msh").read_bytes()
+    assert a == b
+
+
+def test_unknown_names_raise(tmp_path):
+    with pytest.raises(MeshError, match="unknown mesh 'aorta'"):
+        geometry.build("aorta", tmp_path / "x.msh")
+    with pytest.raises(MeshError, match="unknown mitral resolution"):
+        geometry.mitral(tmp_path / "x.msh", "medium")
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(MeshError, match="mesh file not found"):
+        read_msh(tmp_path / "nowhere.msh")
+
+
+def _write_gmsh(path, points, cells, physical, names):
+    meshio.write(
+        path,
+        meshio.Mesh(points, cells, cell_data={"gmsh:physical": physical,
+                                              "gmsh:geometrical": physical},
+                    field_data=names),
+        file_format="gmsh22",
+        binary=False,
+    )
+
+
+def test_no_triangles(tmp_path):
+    path = tmp_path / "lines.msh"
+    _write_gmsh(path, np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]),
+                [("line", np.array([[0, 1]]))], [np.array([1])],
+                {"axis": np.array([1, 1])})
+    with pytest.raises(MeshError, match="no triangles"):
+        read_msh(path)
+
+
+def test_midside_nodes_follow_edges_when_reoriented(tmp_path):
+    # One clockwise triangle6 (reoriented by the reader) with its 01 midside node pushed
+    # off the chord, plus an unused node that must be dropped.
+    points = np.array([[0, 0, 0], [0, 1, 0], [1, 0, 0], [0.1, 0.5, 0], [0.5, 0.5, 0],
+                       [0.5, 0, 0], [9, 9, 0]], dtype=float)
+    cells = [("line3", np.array([[1, 0, 3]])), ("triangle6", np.array([[0, 1, 2, 3, 4, 5]]))]
+    path = tmp_path / "one.msh"
+    _write_gmsh(path, points, cells, [np.array([7]), np.array([1])],
+                {"inlet": np.array([7, 1]), "fluid": np.array([1, 2])})
+    mesh = read_msh(path)
+    assert mesh.nv == 3 and mesh.tag_names == {"inlet": 7}
+    np.testing.assert_array_equal(mesh.points, points[:3, :2])  # kept in file order
+    expected = {(0, 1): [0.1, 0.5], (1, 2): [0.5, 0.5], (0, 2): [0.5, 0.0]}
+    for e, (i, j) in enumerate(mesh.edges):
+        np.testing.assert_allclose(mesh.midpoints[e], expected[(i, j)])
+    (edge,) = mesh.boundary_edges("inlet")
+    np.testing.assert_allclose(mesh.midpoints[edge], [0.1, 0.5])
+    assert _area_and_min_det(mesh)[1] > 0.0
+
+
+def test_linear_triangles_get_straight_midpoints(tmp_path):
+    points = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=float)
+    cells = [("line", np.array([[0, 1]])), ("triangle", np.array([[0, 1, 2], [0, 2, 3]]))]
+    path = tmp_path / "square.msh"
+    _write_gmsh(path, points, cells, [np.array([3]), np.array([1, 1])],
+                {"axis": np.array([3, 1]), "fluid": np.array([1, 2])})
+    mesh = read_msh(path)
+    assert mesh.nt == 2 and mesh.ne == 5
+    np.testing.assert_allclose(mesh.midpoints, mesh.points[mesh.edges].mean(axis=1))
+    np.testing.assert_array_equal(mesh.edges[mesh.boundary_edges("axis")], [[0, 1]])
