@@ -210,8 +210,8 @@ def slab(
     The paper gives only "finer around the solid, coarser for the long inlet and
     outlet" and 3402 triangles; the defaults (size 1.2 mm over x ∈ x_a + ``zone``,
     growing linearly to 4 mm within ``transition``) give 3396 nearly isotropic
-    triangles, i.e. ≈ 17 base edges along the leaflet, which the cut (ε̂ = 0.2)
-    turns into the paper's 26–40 coupling elements.
+    triangles; the undeformed leaflet crosses 35 base edges, in line with the paper's
+    26–40 coupling elements after the cut (ε̂ = 0.2).
 
     Parameters
     ----------
