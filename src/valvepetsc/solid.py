@@ -1,0 +1,463 @@
+"""The standalone solid problem: neo-Hookean Q2–P1 terms, loads, rigid contact, load stepping.
+
+Terms follow the :mod:`valvepetsc.assembly` protocol (``dofs`` + ``element_arrays``) and
+number their unknowns through a :class:`~valvepetsc.layout.Layout` (fields ``us``, ``ps``,
+``lc``), so the monolithic FSI problem adds them next to the fluid and coupling terms:
+
+:class:`SolidTerm`       Δt K^s, L^s, (L^s)^T blocks (§2.1 Eqs. 4–6, §3 Eqs. 12–13, §4.5)
+:class:`DeadTraction`    ∫ w · t0 dΓ0, traction per reference length (constant)
+:class:`FollowerPressure` ∫ w · (−p n) dγ on the current boundary
+:class:`ContactTerm`     A^cont, C^cont, C^no-cont (§2.3 Eqs. 8–9, Eq. 15, §4.3)
+
+Solid state: ``us`` holds u_s node-interleaved (node a, component i → ``2 a + i``); x^{n+1}
+= x^n + Δt u_s.  ``ps`` holds 3 coefficients per quad, ``lc`` one multiplier per γ^c node.
+
+:func:`quasi_static` is a load-stepping driver (quasi-static Eq. 4 with Δt = 1, so u_s is
+the displacement increment of a step) used by the tests and ``make solid-demo``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Mapping, NamedTuple, Sequence
+
+import numpy as np
+
+from valvepetsc.fem import q2
+from valvepetsc.fem.quadrature import gauss_line, square
+from valvepetsc.kernels.contact import contact_nodes
+from valvepetsc.kernels.solid import follower_pressure, neohookean
+from valvepetsc.mesh import MeshError
+from valvepetsc.solidmesh import SolidMesh
+
+try:  # bad input is a ConfigError where the package defines one
+    from valvepetsc.config import ConfigError as _InputError
+except ImportError:  # pragma: no cover - depends on the other modules present
+    _InputError = ValueError
+
+
+class SolidError(_InputError):
+    """Bad solid or contact input (G ≤ 0, Δt ≤ 0, c ≤ 0, …)."""
+
+
+def _check_positive(name: str, v: float) -> float:
+    v = float(v)
+    if not (v > 0 and np.isfinite(v)):
+        raise SolidError(f"{name} must be > 0, got {v}")
+    return v
+
+
+def _us_dofs(layout, nodes: np.ndarray) -> np.ndarray:
+    """(len(nodes), 2) global dofs of the solid velocity at ``nodes``."""
+    nodes = np.asarray(nodes, dtype=np.int64)
+    return layout.offset["us"] + 2 * nodes[:, None] + np.arange(2)
+
+
+def reference_tables(mesh: SolidMesh, n: int = 3):
+    """Per-quad quadrature data in the reference configuration.
+
+    Returns ``gradN`` (nc, nq, 9, 2) reference gradients ∇0 N_a, ``dV`` (nc, nq) weight ×
+    det(dX/dξ), ``psi`` (nc, nq, 3) P1disc pressure basis at the points (n × n Gauss).
+    """
+    xi, w = square(n)
+    _, dphi = q2.tabulate(xi)
+    coords = mesh.cell_coords()
+    J = q2.geometry_jacobian(coords, xi)  # (nc, nq, 2, 2) dX/dξ
+    det = J[..., 0, 0] * J[..., 1, 1] - J[..., 0, 1] * J[..., 1, 0]
+    Jinv = np.linalg.inv(J)
+    gradN = np.einsum("qaj,cqji->cqai", dphi, Jinv)
+    xc, h = q2.pressure_scale(coords)
+    psi = q2.pressure_basis(q2.geometry_map(coords, xi), xc, h)
+    return (np.ascontiguousarray(gradN), np.ascontiguousarray(det * w),
+            np.ascontiguousarray(psi))
+
+
+class SolidTerm:
+    """Neo-Hookean Q2–P1 solid: momentum (Eq. 12) and incompressibility (Eq. 13).
+
+    Element dofs (nc, 21): the 9 nodes' u_s (node-interleaved), then the 3 pressure
+    coefficients.  The first Piola stress is P = G J (F − F^{-T}) − p J F^{-T}, the exact
+    pull-back of σ = G(B − I) − p I (Eq. 6); see :mod:`valvepetsc.kernels.solid`.
+
+    Parameters
+    ----------
+    mesh : the solid mesh (reference configuration).
+    G : shear modulus (> 0).
+    xn : (nn, 2) configuration x^n at the start of the step (default: the reference X).
+    dt : time step; x^{n+1} = x^n + Δt u_s.
+    layout : object with ``offset["us"]``, ``offset["ps"]`` (a Layout).
+    """
+
+    def __init__(self, mesh: SolidMesh, G: float, layout, xn: np.ndarray | None = None,
+                 dt: float = 1.0, quadrature: int = 3):
+        self.mesh = mesh
+        self.G = _check_positive("shear modulus G", G)
+        self.dt = _check_positive("time step dt", dt)
+        self.xn = np.array(mesh.X if xn is None else xn, dtype=np.float64).reshape(mesh.nn, 2)
+        self.us0 = int(layout.offset["us"])
+        self.ps0 = int(layout.offset["ps"])
+        self.gradN, self.dV, self.psi = reference_tables(mesh, quadrature)
+        nc = mesh.nc
+        du = (self.us0 + 2 * mesh.quads[:, :, None] + np.arange(2)).reshape(nc, 18)
+        dp = self.ps0 + 3 * np.arange(nc)[:, None] + np.arange(3)
+        self.dofs = np.ascontiguousarray(np.hstack([du, dp]), dtype=np.int64)
+
+    def configuration(self, x: np.ndarray) -> np.ndarray:
+        """x^{n+1} = x^n + Δt u_s (nn, 2) from the global state ``x``."""
+        nn = self.mesh.nn
+        return self.xn + self.dt * x[self.us0:self.us0 + 2 * nn].reshape(nn, 2)
+
+    def element_arrays(self, x: np.ndarray, cells: np.ndarray):
+        cells = np.asarray(cells, dtype=np.int64)
+        nc = self.mesh.nc
+        p = np.ascontiguousarray(x[self.ps0:self.ps0 + 3 * nc].reshape(nc, 3))
+        A = np.empty((len(cells), 21, 21))
+        b = np.empty((len(cells), 21))
+        neohookean(A, b, cells, self.mesh.quads, self.configuration(x), p, self.gradN,
+                   self.dV, self.psi, self.G, self.dt)
+        return A, b
+
+
+def deformation_gradient(mesh: SolidMesh, x: np.ndarray, n: int = 3) -> np.ndarray:
+    """F = ∂x/∂X (nc, nq, 2, 2) at the n × n Gauss points of every quad (Eq. 5)."""
+    gradN, _, _ = reference_tables(mesh, n)
+    return np.einsum("cad,cqaj->cqdj", np.asarray(x, dtype=np.float64)[mesh.quads], gradN)
+
+
+def cauchy_stress(mesh: SolidMesh, G: float, x: np.ndarray, p: np.ndarray,
+                  n: int = 3) -> np.ndarray:
+    """Cauchy stress σ = G(B − I) − p I (Eq. 6), (nc, nq, 2, 2) at the n × n Gauss points."""
+    F = deformation_gradient(mesh, x, n)
+    _, _, psi = reference_tables(mesh, n)
+    pq = np.einsum("cqm,cm->cq", psi, np.asarray(p, dtype=np.float64).reshape(-1, 3))
+    B = np.einsum("cqik,cqjk->cqij", F, F)
+    return G * (B - np.eye(2)) - pq[..., None, None] * np.eye(2)
+
+
+def _ccw_edges(mesh: SolidMesh, part: str) -> np.ndarray:
+    """(ne, 3) edges of a part, each ordered counter-clockwise around the solid."""
+    bp = mesh.part(part)
+    return np.where(bp.ccw[:, None], bp.edges, bp.edges[:, ::-1]).astype(np.int64)
+
+
+class DeadTraction:
+    """Dead load ∫_Γ0 w · t0 dΓ0 on boundary ``part`` (force per reference length).
+
+    ``traction`` is a vector (2,) or a callable ``(X (n, 2), N (n, 2)) → (n, 2)`` of the
+    reference point and outward reference normal (e.g. ``P0 @ N`` for a patch test).
+    Residual contribution −f (internal − external); no Jacobian.
+    """
+
+    def __init__(self, mesh: SolidMesh, part: str, traction, layout, factor: float = 1.0,
+                 quadrature: int = 4):
+        edges = _ccw_edges(mesh, part)
+        s, w = gauss_line(quadrature)
+        phi, dphi = q2.edge_tabulate(s)
+        Xe = mesh.X[edges]  # (ne, 3, 2)
+        Xq = np.einsum("qa,ead->eqd", phi, Xe)
+        T = np.einsum("qa,ead->eqd", dphi, Xe)
+        ds = np.linalg.norm(T, axis=2)
+        N = np.stack([T[..., 1], -T[..., 0]], axis=2) / ds[..., None]
+        if callable(traction):
+            t = np.asarray(traction(Xq.reshape(-1, 2), N.reshape(-1, 2)), dtype=np.float64)
+            t = t.reshape(Xq.shape)
+        else:
+            t = np.broadcast_to(np.asarray(traction, dtype=np.float64).reshape(2), Xq.shape)
+        f = np.einsum("q,qa,eq,eqd->ead", w, phi, ds, t) * factor
+        self.force = f.reshape(len(edges), 6)
+        self.dofs = _us_dofs(layout, edges.ravel()).reshape(len(edges), 6)
+
+    def element_arrays(self, x: np.ndarray, cells: np.ndarray):
+        cells = np.asarray(cells, dtype=np.int64)
+        return np.zeros((len(cells), 6, 6)), -self.force[cells]
+
+
+class FollowerPressure:
+    """Follower pressure: traction −p n on the current boundary ``part`` (p > 0 pushes in).
+
+    ``pressure`` is a scalar or an (ne,) array per edge of the part.
+    """
+
+    def __init__(self, mesh: SolidMesh, part: str, pressure, layout,
+                 xn: np.ndarray | None = None, dt: float = 1.0, quadrature: int = 3):
+        self.mesh = mesh
+        self.edges = _ccw_edges(mesh, part)
+        self.pressure = np.broadcast_to(np.asarray(pressure, dtype=np.float64),
+                                        (len(self.edges),)).copy()
+        self.dt = _check_positive("time step dt", dt)
+        self.xn = np.array(mesh.X if xn is None else xn, dtype=np.float64).reshape(mesh.nn, 2)
+        self.us0 = int(layout.offset["us"])
+        s, self.w = gauss_line(quadrature)
+        self.phi, self.dphi = q2.edge_tabulate(s)
+        self.dofs = _us_dofs(layout, self.edges.ravel()).reshape(len(self.edges), 6)
+
+    def element_arrays(self, x: np.ndarray, cells: np.ndarray):
+        cells = np.asarray(cells, dtype=np.int64)
+        nn = self.mesh.nn
+        xc = self.xn + self.dt * x[self.us0:self.us0 + 2 * nn].reshape(nn, 2)
+        A = np.empty((len(cells), 6, 6))
+        b = np.empty((len(cells), 6))
+        follower_pressure(A, b, cells, self.edges, xc, self.pressure, self.phi, self.dphi,
+                          self.w, self.dt)
+        return A, b
+
+
+class ContactTerm:
+    """Frictionless node-to-rigid-surface contact by collocation (§4.3, Eq. 15).
+
+    One element per node of γ^c = the union of ``parts``; element dofs (m, 3) are the
+    node's two u_s dofs and its multiplier ``lc[first + i]``.  The gap and normal come from
+    ``body.project`` (:mod:`valvepetsc.contact`) at x^{n+1}; the active set is decided
+    afresh at every evaluation by the semismooth row λ − max(0, λ − c δ) = 0.
+
+    Parameters
+    ----------
+    mesh, parts : the solid mesh and the names of the parts forming γ^c.
+    body : rigid surface with ``project(x) → Projection`` (HalfPlane, Line, Circle).
+    layout : a Layout with fields ``us`` and ``lc``.
+    c : complementarity scaling > 0 (units of G; default G if given, else 1).
+    xn, dt : x^n and Δt.
+    first : index of this surface's first multiplier inside ``lc``.
+    """
+
+    def __init__(self, mesh: SolidMesh, parts: str | Sequence[str], body, layout,
+                 c: float = 1.0, xn: np.ndarray | None = None, dt: float = 1.0,
+                 first: int = 0):
+        self.mesh = mesh
+        self.nodes = mesh.boundary_nodes(parts)  # MeshError for unknown names
+        if not hasattr(body, "project"):
+            raise SolidError(f"contact body {body!r} has no project(x) method")
+        self.body = body
+        self.c = _check_positive("contact scaling c", c)
+        self.dt = _check_positive("time step dt", dt)
+        self.xn = np.array(mesh.X if xn is None else xn, dtype=np.float64).reshape(mesh.nn, 2)
+        self.us0 = int(layout.offset["us"])
+        self.lc0 = int(layout.offset["lc"]) + int(first)
+        m = len(self.nodes)
+        if first + m > layout.sizes["lc"]:
+            raise SolidError(f"layout has {layout.sizes['lc']} contact multipliers, "
+                             f"need {first + m}")
+        lc = self.lc0 + np.arange(m)
+        self.dofs = np.ascontiguousarray(
+            np.column_stack([_us_dofs(layout, self.nodes), lc]), dtype=np.int64)
+
+    @property
+    def n(self) -> int:
+        """Number of contact nodes (multipliers)."""
+        return len(self.nodes)
+
+    def positions(self, x: np.ndarray, cells: np.ndarray | None = None) -> np.ndarray:
+        """x^{n+1} (k, 2) of the contact nodes ``cells`` (default all)."""
+        nodes = self.nodes if cells is None else self.nodes[cells]
+        u = x[self.us0:self.us0 + 2 * self.mesh.nn].reshape(-1, 2)[nodes]
+        return self.xn[nodes] + self.dt * u
+
+    def multipliers(self, x: np.ndarray) -> np.ndarray:
+        """λ (m,) from the global state."""
+        return np.asarray(x[self.lc0:self.lc0 + self.n], dtype=np.float64)
+
+    def state(self, x: np.ndarray):
+        """(λ, δ, active) of all contact nodes at the global state ``x``."""
+        lam = self.multipliers(x)
+        delta = self.body.project(self.positions(x)).delta
+        return lam, delta, lam - self.c * delta >= 0
+
+    def element_arrays(self, x: np.ndarray, cells: np.ndarray):
+        cells = np.asarray(cells, dtype=np.int64)
+        pr = self.body.project(self.positions(x, cells))
+        lam = np.ascontiguousarray(x[self.lc0 + cells], dtype=np.float64)
+        A = np.empty((len(cells), 3, 3))
+        b = np.empty((len(cells), 3))
+        contact_nodes(A, b, lam, np.ascontiguousarray(pr.delta), np.ascontiguousarray(pr.normal),
+                      np.ascontiguousarray(pr.dndx), self.c, self.dt)
+        return A, b
+
+
+# --------------------------------------------------------------------------- problem specs
+
+
+@dataclass(frozen=True)
+class Displacement:
+    """Prescribed displacement d(X) on ``parts`` (components ``components``).
+
+    ``value`` is a vector (2,) or a callable X (n, 2) → (n, 2), multiplied by the load
+    factor; with ``scaled=False`` it is a callable ``(X, factor) → (n, 2)`` used as is
+    (e.g. a rotation by an angle that grows with the factor).  Zero value = clamped.
+    """
+
+    parts: tuple[str, ...]
+    value: object = (0.0, 0.0)
+    components: tuple[int, ...] = (0, 1)
+    scaled: bool = True
+
+
+@dataclass(frozen=True)
+class Traction:
+    """Dead traction (force per reference length) on ``part``, × load factor.
+
+    ``value`` is (2,) or a callable ``(X, N) → (n, 2)``; with ``scaled=False`` a callable
+    ``(X, N, factor) → (n, 2)`` used as is.
+    """
+
+    part: str
+    value: object
+    scaled: bool = True
+
+
+@dataclass(frozen=True)
+class Pressure:
+    """Follower pressure on ``part`` (> 0 pushes into the solid), × load factor."""
+
+    part: str
+    value: float
+
+
+@dataclass(frozen=True)
+class RigidContact:
+    """Rigid body ``body`` against the solid nodes of ``parts`` (γ^c); ``c`` default G."""
+
+    parts: tuple[str, ...]
+    body: object
+    c: float | None = None
+
+
+@dataclass(frozen=True)
+class SolidProblem:
+    """A standalone quasi-static solid problem (Eq. 4 with loads and contact)."""
+
+    mesh: SolidMesh
+    G: float
+    bcs: tuple[Displacement, ...] = ()
+    loads: tuple = ()
+    contacts: tuple[RigidContact, ...] = ()
+
+    def __post_init__(self):
+        _check_positive("shear modulus G", self.G)
+        names = set(self.mesh.parts)
+        for item in (*self.bcs, *self.loads, *self.contacts):
+            for n in (item.parts if hasattr(item, "parts") else (item.part,)):
+                if n not in names:
+                    raise MeshError(f"unknown solid boundary part '{n}' "
+                                    f"(mesh has: {', '.join(sorted(names))})")
+
+
+class SolidState(NamedTuple):
+    """Converged state of one load step."""
+
+    factor: float
+    x: np.ndarray  # (nn, 2) configuration
+    p: np.ndarray  # (nc, 3) pressure coefficients
+    lam: tuple  # per contact surface: (m,) multipliers
+    delta: tuple  # per contact surface: (m,) gaps
+    its: int
+    history: np.ndarray  # SNES residual norms
+
+
+def dirichlet_rows(mesh: SolidMesh, layout, bcs: Sequence[Displacement], xn: np.ndarray,
+                   dt: float = 1.0, factor: float = 1.0):
+    """Global dofs and velocity values u = (X + factor·d(X) − x^n)/Δt of displacement BCs.
+
+    A dof named twice keeps the last value.  Returns (dofs, values) for
+    :class:`valvepetsc.assembly.Dirichlet`.
+    """
+    dofs, vals = [], []
+    for bc in bcs:
+        nodes = mesh.boundary_nodes(bc.parts)
+        X = mesh.X[nodes]
+        if not bc.scaled:
+            d = np.asarray(bc.value(X, factor), dtype=np.float64)
+        else:
+            d = factor * np.asarray(bc.value(X) if callable(bc.value) else np.broadcast_to(
+                np.asarray(bc.value, dtype=np.float64), X.shape), dtype=np.float64)
+        u = (X + d - xn[nodes]) / dt
+        for comp in bc.components:
+            dofs.append(layout.offset["us"] + 2 * nodes + comp)
+            vals.append(u[:, comp])
+    if not dofs:
+        return np.zeros(0, np.int64), np.zeros(0)
+    dofs, vals = np.concatenate(dofs), np.concatenate(vals)
+    _, last = np.unique(dofs[::-1], return_index=True)
+    keep = len(dofs) - 1 - last
+    return dofs[keep].astype(np.int64), vals[keep]
+
+
+def build_terms(problem: SolidProblem, layout, xn: np.ndarray, factor: float, dt: float = 1.0):
+    """Terms of one load step: solid, loads × factor, contacts (in ``problem`` order)."""
+    mesh = problem.mesh
+    terms = [SolidTerm(mesh, problem.G, layout, xn, dt)]
+    for ld in problem.loads:
+        if isinstance(ld, Traction) and not ld.scaled:
+            terms.append(DeadTraction(mesh, ld.part,
+                                      lambda X, N, f=ld.value: f(X, N, factor), layout))
+        elif isinstance(ld, Traction):
+            terms.append(DeadTraction(mesh, ld.part, ld.value, layout, factor))
+        elif isinstance(ld, Pressure):
+            terms.append(FollowerPressure(mesh, ld.part, factor * ld.value, layout, xn, dt))
+        else:
+            raise SolidError(f"unknown load {ld!r}")
+    first = 0
+    for ct in problem.contacts:
+        term = ContactTerm(mesh, ct.parts, ct.body, layout,
+                           problem.G if ct.c is None else ct.c, xn, dt, first)
+        terms.append(term)
+        first += term.n
+    return terms
+
+
+def layout_for(problem: SolidProblem, comm=None):
+    """Layout with the fields ``us``, ``ps``, ``lc`` of ``problem``.  Collective."""
+    from mpi4py import MPI
+
+    from valvepetsc.layout import Layout
+
+    m = sum(len(problem.mesh.boundary_nodes(c.parts)) for c in problem.contacts)
+    sizes = {"us": 2 * problem.mesh.nn, "ps": 3 * problem.mesh.nc, "lc": m}
+    return Layout(sizes, comm or MPI.COMM_WORLD)
+
+
+def quasi_static(problem: SolidProblem, factors: Sequence[float],
+                 options: Mapping[str, object] | None = None, prefix: str = "solid_",
+                 monitor: Callable[[SolidState], None] | None = None) -> list[SolidState]:
+    """Solve the quasi-static problem for a sequence of load factors (load stepping).
+
+    Each step is one Newton solve (PETSc SNES, MUMPS LU by default; options under
+    ``prefix``, e.g. ``-solid_snes_monitor``) for u_s (Δt = 1: the displacement
+    increment), p_s and λ^c, started from u_s = 0 and the previous p_s, λ^c.  The contact
+    active set is re-evaluated at every Newton iteration (Eq. 15).  Collective.
+
+    Raises
+    ------
+    valvepetsc.newton.NewtonFailure
+        If a step does not converge.
+    """
+    from valvepetsc.assembly import Assembler, Dirichlet
+    from valvepetsc.newton import solve
+
+    mesh = problem.mesh
+    layout = layout_for(problem)
+    diam = float(np.linalg.norm(mesh.X.max(axis=0) - mesh.X.min(axis=0)))
+    # residuals are forces (G × length): an absolute floor far below any load of interest
+    options = {"snes_atol": 1e-13 * problem.G * diam, **(options or {})}
+    us, ps, lc = (layout.field_slice(f) for f in ("us", "ps", "lc"))
+    xn = mesh.X.copy()
+    state = np.zeros(layout.size)
+    out = []
+    for factor in factors:
+        terms = build_terms(problem, layout, xn, factor)
+        bc = Dirichlet(*dirichlet_rows(mesh, layout, problem.bcs, xn, 1.0, factor))
+        x0 = state.copy()
+        x0[us] = 0.0
+        x0[bc.dofs] = bc.values
+        res = solve(Assembler(layout, terms, bc), x0, options, prefix)
+        state = res.x
+        xn = xn + state[us].reshape(-1, 2)
+        cts = [t for t in terms if isinstance(t, ContactTerm)]
+        lam = tuple(t.multipliers(state).copy() for t in cts)
+        dl = tuple(t.body.project(t.xn[t.nodes] + state[us].reshape(-1, 2)[t.nodes]).delta
+                   for t in cts)
+        st = SolidState(float(factor), xn.copy(), state[ps].reshape(-1, 3).copy(), lam, dl,
+                        res.its, res.history)
+        out.append(st)
+        if monitor is not None:
+            monitor(st)
+    return out
