@@ -1,0 +1,513 @@
+"""Cut the base fluid mesh along γ^s: the adapted mesh of §4.1.1–4.1.3.
+
+``adapt(base, curves, eps_hat)`` intersects the base edges with γ^s, applies the ε̂ rule
+(see :mod:`valvepetsc.cutcell.intersect`), splits the cut triangles
+(:mod:`~valvepetsc.cutcell.split`), collects γ^f (Eq. 16) as one ordered chain per curve,
+smooths a band around it (Eq. 17, :mod:`~valvepetsc.cutcell.smooth`) and curves the γ^f
+edges by projecting their midside nodes onto γ^s along the edge normal (§4.1.3).
+
+γ^f is built from the γ^s points in curve order: the vertices lying on γ^s (moved by
+the ε̂ rule or hit exactly) and the new nodes, sorted by their curve parameter; each
+consecutive pair lies on one base triangle, and the split of that triangle is required
+to contain the chord joining them.  Chain edge ``i`` of curve ``c`` joins
+``gamma_f_vertices[c][i]`` and ``gamma_f_vertices[c][i + 1]`` (wrapping for closed
+curves); an entry −1 in ``gamma_f_edges`` would mark a pair with no edge between them
+(counted in ``n_chain_breaks``; none for curves resolved by the mesh).
+
+Deterministic: no hashing, sorts are stable, the kernels run sequentially, so every MPI
+rank builds the same mesh from the same input.
+"""
+
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass
+from types import MappingProxyType
+
+import numpy as np
+
+from valvepetsc.cutcell.curve import Curve, CutCellError, _line_roots, _segment_bboxes
+from valvepetsc.cutcell.intersect import apply_eps_rule, vertex_kinds
+from valvepetsc.cutcell.locate import Locator
+from valvepetsc.cutcell.smooth import SmoothingOptions, layers_from, smooth, vertex_graph
+from valvepetsc.cutcell.split import NCAND, TEMPLATES, split_triangles
+from valvepetsc.mesh import TriMesh, build_edges
+
+DEFAULT_SMOOTHING = SmoothingOptions()
+
+
+@dataclass(frozen=True)
+class FreeEnd:
+    """An end of an open γ^s not reached by γ^f (§4.2, last paragraph).
+
+    The uncoupled piece runs on curve ``curve`` from ``(segment0, s0)`` to
+    ``(segment1, s1)`` (increasing parameter); ``vertex`` is the γ^f vertex where it
+    meets γ^f (−1 if γ^f is empty), ``point`` the curve end and ``triangle`` the adapted
+    triangle holding it.
+    """
+
+    curve: int
+    at_start: bool
+    vertex: int
+    segment0: int
+    s0: float
+    segment1: int
+    s1: float
+    point: tuple[float, float]
+    triangle: int
+
+
+@dataclass(frozen=True, eq=False)
+class AdaptedMesh:
+    """The fluid mesh cut along γ^s, with γ^f and the maps back to the base mesh.
+
+    Attributes
+    ----------
+    mesh : the adapted :class:`TriMesh` (γ^f edges curved if ``curved``).
+    base : the base mesh it was cut from; curves, eps_hat : the input.
+    parent : (nt,) base triangle of every triangle; child_ptr : (nt_base + 1,) children of
+        base triangle t are ``child_ptr[t]:child_ptr[t + 1]``.
+    node_edge : (nv − nv_base,) base edge split by each new vertex.
+    vertex_segment, vertex_s : (nv,) place on γ^s of each vertex (segment local to its
+        curve, −1 if the vertex is not on γ^s); vertex_curve : (nv,) its curve or −1.
+    gamma_f_vertices, gamma_f_edges : per curve, the ordered chain (see module doc).
+    gamma_f_segment, gamma_f_s : per curve, the place on γ^s of each chain vertex.
+    gamma_f_mid_segment, gamma_f_mid_s : per curve, the place of each edge's midside node.
+    free_ends : the uncoupled end pieces of open curves.
+    shift_edges, shift_vertices, shift_eps : the ε̂ shifts made (base edge, base vertex, ε).
+    cut_edges, cut_eps, cut_action : base edges that got a node, their ε and the reason
+        code (:mod:`valvepetsc.cutcell.intersect`).
+    n_chain_breaks, chord_misses : diagnostics, zero when γ^f is one chain per curve.
+    """
+
+    mesh: TriMesh
+    base: TriMesh
+    curves: tuple
+    eps_hat: float
+    parent: np.ndarray
+    child_ptr: np.ndarray
+    node_edge: np.ndarray
+    vertex_segment: np.ndarray
+    vertex_s: np.ndarray
+    vertex_curve: np.ndarray
+    gamma_f_vertices: tuple
+    gamma_f_edges: tuple
+    gamma_f_segment: tuple
+    gamma_f_s: tuple
+    gamma_f_mid_segment: tuple
+    gamma_f_mid_s: tuple
+    free_ends: tuple
+    shift_edges: np.ndarray
+    shift_vertices: np.ndarray
+    shift_eps: np.ndarray
+    cut_edges: np.ndarray
+    cut_eps: np.ndarray
+    cut_action: np.ndarray
+    n_chain_breaks: int
+    chord_misses: int
+
+    @property
+    def n_triangles(self) -> int:
+        return self.mesh.nt
+
+    @property
+    def n_coupling_edges(self) -> int:
+        return int(sum(int(np.sum(e >= 0)) for e in self.gamma_f_edges))
+
+    def gamma_f_nodes(self) -> np.ndarray:
+        """Sorted P2+ node numbers on γ^f: chain vertices and midside nodes of chain edges."""
+        nv = self.mesh.nv
+        parts = [np.asarray(v, np.int64) for v in self.gamma_f_vertices]
+        parts += [nv + np.asarray(e[e >= 0], np.int64) for e in self.gamma_f_edges]
+        return np.unique(np.concatenate(parts)) if parts else np.zeros(0, np.int64)
+
+    def edge_places(self, curve: int, xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Places on γ^s of points ``xi`` ∈ [0, 1] along every chain edge of ``curve``.
+
+        The curve parameter is interpolated linearly between the edge's two ends (our
+        reading of the coupling, DESIGN "Points where the paper is terse").  Returns
+        (segment, s), each (n_edges, len(xi)), segments local to the curve.
+        """
+        c = self.curves[curve]
+        m = c.n_segments
+        tau = self.gamma_f_segment[curve] + self.gamma_f_s[curve]
+        n_e = len(self.gamma_f_edges[curve])
+        t0 = tau[:n_e]
+        t1 = np.roll(tau, -1)[:n_e] if c.closed else tau[1 : n_e + 1]
+        if c.closed:
+            t1 = np.where(t1 < t0, t1 + m, t1)
+        xi = np.asarray(xi, dtype=np.float64)
+        t = t0[:, None] + (t1 - t0)[:, None] * xi[None, :]
+        if c.closed:
+            t = np.mod(t, m)
+        seg = np.minimum(np.floor(t).astype(np.int64), m - 1)
+        return seg, t - seg
+
+
+class _BaseData:
+    """Per-base-mesh tables, computed once and kept while the base mesh lives."""
+
+    def __init__(self, base: TriMesh):
+        T, E = base.triangles, base.edges
+        nv = base.nv
+        self.nmax = nv + 8 * base.ne + 16
+        cnt = np.bincount(base.tri_edges.ravel(), minlength=base.ne)
+        self.ebound = cnt == 1
+        self.vkind = vertex_kinds(base.points, E, self.ebound, base.edge_tags, nv)
+        self.tptr, self.tidx, _, _ = vertex_graph(T, E, nv)
+        p = base.points[T]
+        self.area2 = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (
+            p[:, 2, 0] - p[:, 0, 0]
+        ) * (p[:, 1, 1] - p[:, 0, 1])
+        e2t = np.full((base.ne, 2), -1, dtype=np.int64)
+        flat = base.tri_edges.ravel()
+        order = np.argsort(flat, kind="stable")
+        tri_of = order // 3
+        first = np.ones(len(flat), bool)
+        first[1:] = flat[order][1:] != flat[order][:-1]
+        e2t[flat[order][first], 0] = tri_of[first]
+        e2t[flat[order][~first], 1] = tri_of[~first]
+        self.e2t = e2t
+        self.ekeys = E[:, 0] * self.nmax + E[:, 1]  # sorted: build_edges uses np.unique
+        self.locator = Locator(base.cell_coords())
+
+
+_BASE_CACHE: "weakref.WeakKeyDictionary[TriMesh, _BaseData]" = weakref.WeakKeyDictionary()
+
+
+def _base_data(base: TriMesh) -> _BaseData:
+    d = _BASE_CACHE.get(base)
+    if d is None:
+        d = _BaseData(base)
+        _BASE_CACHE[base] = d
+    return d
+
+
+def _eval_many(S, g, s):
+    s = s[:, None]
+    p0, p1, p2 = S[g, 0], S[g, 1], S[g, 2]
+    return p0 * ((1 - s) * (1 - 2 * s)) + p1 * (4 * s * (1 - s)) + p2 * (s * (2 * s - 1))
+
+
+def _validate(base: TriMesh, bd: _BaseData, curves, eps_hat: float) -> None:
+    if not (0.0 < eps_hat <= 0.5) or not np.isfinite(eps_hat):
+        raise CutCellError(f"eps_hat must lie in (0, 0.5], got {eps_hat!r}")
+    for i, c in enumerate(curves):
+        if not isinstance(c, Curve):
+            raise CutCellError(f"curve {i} is a {type(c).__name__}, expected Curve")
+        if c.self_intersects():
+            raise CutCellError(f"curve {i} intersects itself")
+        s = np.linspace(0.0, 1.0, 9)
+        k = np.arange(c.n_segments)
+        pts = c.evaluate(np.repeat(k, len(s)), np.tile(s, len(k)))
+        _, _, found = bd.locator.locate(pts, tol=1e-9)
+        if not np.all(found):
+            x = pts[np.flatnonzero(~found)[0]]
+            raise CutCellError(
+                f"curve {i} leaves the fluid domain near ({x[0]:.6g}, {x[1]:.6g})"
+            )
+
+
+def adapt(
+    base: TriMesh,
+    curves: Curve | list[Curve] | tuple[Curve, ...],
+    eps_hat: float,
+    smoothing: SmoothingOptions | None = DEFAULT_SMOOTHING,
+    *,
+    curved: bool = True,
+    min_area_ratio: float = 0.1,
+    max_pass: int = 8,
+) -> AdaptedMesh:
+    """Cut ``base`` along the curves γ^s and return the adapted mesh (§4.1.1–4.1.3).
+
+    Parameters
+    ----------
+    base : the base fluid triangulation (straight or curved boundary edges).
+    curves : γ^s, one :class:`Curve` or several (open or closed).
+    eps_hat : ε̂ ∈ (0, 0.5]: cuts within ε̂·length of an end move that end (Fig. 3);
+        0.5 is allowed (Fig. 4c: every cut moves a vertex where the rule permits).
+    smoothing : Eq. 17 options, ``None`` for no smoothing.
+    curved : project the γ^f midside nodes onto γ^s (§4.1.3); ``False`` keeps them
+        straight.
+    min_area_ratio : an ε̂ shift may not leave a triangle with less of its base area.
+    max_pass : limit on the intersect–shift passes.
+
+    Raises
+    ------
+    CutCellError
+        ε̂ outside (0, 0.5], a curve leaving the fluid domain or crossing itself.
+    """
+    curves = (curves,) if isinstance(curves, Curve) else tuple(curves)
+    if not curves:
+        raise CutCellError("no curve given")
+    bd = _base_data(base)
+    _validate(base, bd, curves, float(eps_hat))
+    eps_hat = float(eps_hat)
+    nv0, ne0 = base.nv, base.ne
+    T0, E0, TE0 = base.triangles, base.edges, base.tri_edges
+
+    S = np.ascontiguousarray(np.concatenate([c.segments for c in curves]))
+    seg_curve = np.concatenate([np.full(c.n_segments, i) for i, c in enumerate(curves)])
+    seg_off = np.concatenate([[0], np.cumsum([c.n_segments for c in curves])])
+    sbox = _segment_bboxes(S)
+
+    # ε̂ rule: shifts in place on P
+    P = base.points.copy()
+    on_seg = np.full(nv0, -1, dtype=np.int64)
+    on_s = np.zeros(nv0)
+    cut, tt, sg, ss, action, rec_e, rec_v, rec_t = apply_eps_rule(
+        P, T0, E0, S, sbox, eps_hat, bd.vkind, bd.ebound, bd.tptr, bd.tidx, bd.area2,
+        float(min_area_ratio), on_seg, on_s, int(max_pass),
+    )
+    # vertex hits: snap interior ones exactly onto γ^s
+    hit = np.flatnonzero(on_seg >= 0)
+    snap = hit[bd.vkind[hit] == 0]
+    if len(snap):
+        P[snap] = _eval_many(S, on_seg[snap], on_s[snap])
+
+    # new nodes, numbered in base-edge order
+    cut_e = np.flatnonzero(cut)
+    nn = len(cut_e)
+    enode = np.full(ne0, -1, dtype=np.int64)
+    enode[cut_e] = nv0 + np.arange(nn)
+    X = np.concatenate([P, _eval_many(S, sg[cut_e], ss[cut_e])]) if nn else P.copy()
+    nv = nv0 + nn
+    v_seg = np.concatenate([on_seg, sg[cut_e]])
+    v_s = np.concatenate([on_s, ss[cut_e]])
+
+    # γ^s points per curve in curve order, chords per base triangle
+    pts = np.flatnonzero(v_seg >= 0)
+    g, s = v_seg[pts].copy(), v_s[pts].copy()
+    curve_of = seg_curve[g]
+    loc = g - seg_off[curve_of]
+    m_of = np.array([c.n_segments for c in curves])[curve_of]
+    closed_of = np.array([c.closed for c in curves])[curve_of]
+    # normalise the junction places: (k, 1) → (k + 1, 0); closed (m−1, 1) → (0, 0)
+    j = (s >= 1.0) & (loc < m_of - 1)
+    loc[j] += 1
+    s[j] = 0.0
+    j = (s >= 1.0) & closed_of & (loc == m_of - 1)
+    loc[j] = 0
+    s[j] = 0.0
+    tau = loc + s
+    order = np.lexsort((pts, tau, curve_of))
+    chains = []
+    ch_t, ch_a, ch_b = [], [], []
+    breaks_pre = 0
+    for ci, c in enumerate(curves):
+        sel = order[curve_of[order] == ci]
+        ids = pts[sel]
+        chains.append((ids, loc[sel], s[sel]))
+        npair = len(ids) if (c.closed and len(ids) > 2) else max(len(ids) - 1, 0)
+        for i in range(npair):
+            p, q = ids[i], ids[(i + 1) % len(ids)]
+            tp = _tris_of(p, nv0, bd, enode, cut_e)
+            tq = _tris_of(q, nv0, bd, enode, cut_e)
+            common = [t for t in tp if t in tq]
+            if not common:
+                breaks_pre += 1
+                continue
+            for t in common:
+                la = _local(p, t, nv0, T0, TE0, cut_e)
+                lb = _local(q, t, nv0, T0, TE0, cut_e)
+                if _same_side(la, lb):
+                    break  # already joined by (a piece of) a triangle edge
+                ch_t.append(t)
+                ch_a.append(la)
+                ch_b.append(lb)
+    ch_t = np.asarray(ch_t, dtype=np.int64)
+    o = np.argsort(ch_t, kind="stable")
+    ch_ptr = np.searchsorted(ch_t[o], np.arange(base.nt + 1)).astype(np.int64)
+    ch_a = np.asarray(ch_a, dtype=np.int64)[o]
+    ch_b = np.asarray(ch_b, dtype=np.int64)[o]
+
+    tri, parent, child_ptr, misses = split_triangles(
+        T0, TE0, enode, X, ch_ptr, ch_a, ch_b, TEMPLATES, NCAND
+    )
+    edges, tri_edges = build_edges(tri)
+    nmax = bd.nmax
+    keys = edges[:, 0] * nmax + edges[:, 1]
+
+    # boundary tags: unchanged base edges and pieces of split base edges keep theirs
+    tags = np.zeros(len(edges), dtype=np.int64)
+    parent_edge = np.full(len(edges), -1, dtype=np.int64)
+    a, b = edges[:, 0], edges[:, 1]
+    old = b < nv0
+    pos = np.minimum(np.searchsorted(bd.ekeys, keys[old]), ne0 - 1)
+    okk = bd.ekeys[pos] == keys[old]
+    parent_edge[np.flatnonzero(old)[okk]] = pos[okk]
+    half = (b >= nv0) & (a < nv0)
+    eh = cut_e[b[half] - nv0]
+    okh = (E0[eh, 0] == a[half]) | (E0[eh, 1] == a[half])
+    parent_edge[np.flatnonzero(half)[okh]] = eh[okh]
+    has = parent_edge >= 0
+    tags[has] = base.edge_tags[parent_edge[has]]
+
+    # smoothing (Eq. 17) of a band around γ^f
+    gamma_v = pts
+    if smoothing is not None and smoothing.layers > 0 and smoothing.iterations > 0:
+        tptr, tidx, nptr, nidx = vertex_graph(tri, edges, nv)
+        layer = layers_from(gamma_v, nptr, nidx, nv, smoothing.layers)
+        bvert = np.zeros(nv, dtype=bool)
+        cntn = np.bincount(tri_edges.ravel(), minlength=len(edges))
+        bvert[edges[cntn == 1].ravel()] = True
+        movable = (layer >= 1) & (layer <= smoothing.layers) & ~bvert
+        smooth(X, tri, tptr, tidx, nptr, nidx, movable, layer, smoothing.weight_array(),
+               smoothing.iterations, smoothing.keep_quality, smoothing.min_area)
+
+    # midside nodes: straight, except unchanged base edges (may be curved) and γ^f
+    mid = 0.5 * (X[a] + X[b])
+    same = has & (b < nv0)
+    same &= np.all(X[np.minimum(a, nv0 - 1)] == base.points[np.minimum(a, nv0 - 1)], axis=1)
+    same &= np.all(X[np.minimum(b, nv0 - 1)] == base.points[np.minimum(b, nv0 - 1)], axis=1)
+    mid[same] = base.midpoints[parent_edge[same]]
+
+    gv, ge, gseg, gs, gmseg, gms, free = [], [], [], [], [], [], []
+    breaks = 0
+    for ci, c in enumerate(curves):
+        ids, lk, ls = chains[ci]
+        npair = len(ids) if (c.closed and len(ids) > 2) else max(len(ids) - 1, 0)
+        p = ids[:npair]
+        q = ids[(np.arange(npair) + 1) % max(len(ids), 1)]
+        lo, hi = np.minimum(p, q), np.maximum(p, q)
+        k = lo * nmax + hi
+        pos = np.minimum(np.searchsorted(keys, k), len(keys) - 1)
+        eid = np.where(keys[pos] == k, pos, -1).astype(np.int64)
+        breaks += int(np.sum(eid < 0))
+        mseg = np.full(npair, -1, dtype=np.int64)
+        ms = np.zeros(npair)
+        Sc = c.segments
+        for i in range(npair):
+            if eid[i] < 0:
+                continue
+            t0 = lk[i] + ls[i]
+            t1 = lk[(i + 1) % len(ids)] + ls[(i + 1) % len(ids)]
+            if c.closed and t1 <= t0:
+                t1 += c.n_segments
+            xm, kk, sm = _project_mid(Sc, c.n_segments, c.closed, X[p[i]], X[q[i]], t0, t1)
+            mseg[i], ms[i] = kk, sm
+            if curved:
+                mid[eid[i]] = xm
+        gv.append(ids)
+        ge.append(eid)
+        gseg.append(lk)
+        gs.append(ls)
+        gmseg.append(mseg)
+        gms.append(ms)
+
+    mesh = TriMesh(X, tri, edges, tri_edges, mid, tags, MappingProxyType(dict(base.tag_names)))
+
+    for ci, c in enumerate(curves):
+        if c.closed:
+            continue
+        ids, lk, ls = chains[ci]
+        m = c.n_segments
+        tau_c = lk + ls
+        ends = []
+        if len(ids) == 0 or tau_c[0] > 1e-12:
+            ends.append((True, ids[0] if len(ids) else -1, 0, 0.0,
+                         (int(lk[0]), float(ls[0])) if len(ids) else (m - 1, 1.0)))
+        if len(ids) == 0 or tau_c[-1] < m - 1e-12:
+            ends.append((False, ids[-1] if len(ids) else -1, m - 1, 1.0,
+                         (int(lk[-1]), float(ls[-1])) if len(ids) else (0, 0.0)))
+        for at_start, vtx, ke, se, (kv, sv) in ends:
+            xe = c.evaluate(ke, se)
+            tri_end = _find_child(mesh, base, bd, child_ptr, xe)
+            if at_start:
+                seg0, s0, seg1, s1 = 0, 0.0, kv, sv
+            else:
+                seg0, s0, seg1, s1 = kv, sv, m - 1, 1.0
+            free.append(FreeEnd(ci, at_start, int(vtx), int(seg0), float(s0), int(seg1),
+                                float(s1), (float(xe[0]), float(xe[1])), int(tri_end)))
+
+    vcurve = np.full(nv, -1, dtype=np.int64)
+    vcurve[pts] = curve_of
+    vseg_local = np.full(nv, -1, dtype=np.int64)
+    vseg_local[pts] = loc
+    vs_local = np.zeros(nv)
+    vs_local[pts] = s
+    return AdaptedMesh(
+        mesh=mesh, base=base, curves=curves, eps_hat=eps_hat, parent=parent,
+        child_ptr=child_ptr, node_edge=cut_e.copy(), vertex_segment=vseg_local,
+        vertex_s=vs_local, vertex_curve=vcurve, gamma_f_vertices=tuple(gv),
+        gamma_f_edges=tuple(ge), gamma_f_segment=tuple(gseg), gamma_f_s=tuple(gs),
+        gamma_f_mid_segment=tuple(gmseg), gamma_f_mid_s=tuple(gms), free_ends=tuple(free),
+        shift_edges=rec_e.copy(), shift_vertices=rec_v.copy(), shift_eps=rec_t.copy(),
+        cut_edges=cut_e.copy(), cut_eps=tt[cut_e].copy(), cut_action=action[cut_e].copy(),
+        n_chain_breaks=int(breaks), chord_misses=int(misses),
+    )
+
+
+def _tris_of(p, nv0, bd, enode, cut_e):
+    if p < nv0:
+        return list(bd.tidx[bd.tptr[p] : bd.tptr[p + 1]])
+    return [t for t in bd.e2t[cut_e[p - nv0]] if t >= 0]
+
+
+def _local(p, t, nv0, T0, TE0, cut_e):
+    if p < nv0:
+        return int(np.flatnonzero(T0[t] == p)[0])
+    return 3 + int(np.flatnonzero(TE0[t] == cut_e[p - nv0])[0])
+
+
+def _same_side(la, lb):
+    """Whether local nodes la, lb lie on one local edge (so an edge piece joins them)."""
+    def side(n):
+        return {n, (n + 2) % 3} if n < 3 else {n - 3}
+    sa = side(la) if la >= 3 else {la, (la + 2) % 3}
+    sb = side(lb) if lb >= 3 else {lb, (lb + 2) % 3}
+    return bool(sa & sb)
+
+
+def _project_mid(Sc, m, closed, xp, xq, t0, t1):
+    """Midside node of chord xp→xq projected onto γ^s along the chord normal (§4.1.3).
+
+    Searches the segments between the chord's curve parameters t0 < t1; falls back to
+    the chord midpoint's closest point on that stretch.
+    """
+    xm = 0.5 * (xp + xq)
+    d = xq - xp
+    best = None
+    k0, k1 = int(np.floor(t0)), int(np.ceil(t1)) - 1
+    k1 = max(k1, k0)
+    for kk in range(k0, k1 + 1):
+        k = kk % m if closed else min(kk, m - 1)
+        n, r0, r1 = _line_roots(Sc, k, xm[0], xm[1], d[0], d[1])
+        for r in ((r0, r1)[:n] if n > 0 else ()):
+            tk = kk + r
+            if tk < t0 - 1e-12 or tk > t1 + 1e-12:
+                continue
+            x = _seg_point(Sc, k, r)
+            dist = float(np.hypot(*(x - xm)))
+            if best is None or dist < best[0]:
+                best = (dist, x, k, r)
+    if best is None:
+        tm = 0.5 * (t0 + t1)
+        k = int(min(np.floor(tm), k1)) % m if closed else int(min(np.floor(tm), m - 1))
+        r = float(tm - np.floor(tm)) if np.floor(tm) <= k1 else 1.0
+        return _seg_point(Sc, k, r), k, r
+    return best[1], best[2], best[3]
+
+
+def _seg_point(Sc, k, s):
+    p0, p1, p2 = Sc[k]
+    return p0 * ((1 - s) * (1 - 2 * s)) + p1 * (4 * s * (1 - s)) + p2 * (s * (2 * s - 1))
+
+
+def _find_child(mesh, base, bd, child_ptr, x):
+    cell, _, found = bd.locator.locate(np.asarray(x)[None, :], tol=1e-9)
+    t = int(cell[0])
+    if t < 0:
+        return -1
+    best, bt = -np.inf, -1
+    for c in range(child_ptr[t], child_ptr[t + 1]):
+        p = mesh.points[mesh.triangles[c]]
+        d1, d2 = p[1] - p[0], p[2] - p[0]
+        det = d1[0] * d2[1] - d1[1] * d2[0]
+        r = np.asarray(x) - p[0]
+        l1 = (d2[1] * r[0] - d2[0] * r[1]) / det
+        l2 = (-d1[1] * r[0] + d1[0] * r[1]) / det
+        mn = min(l1, l2, 1 - l1 - l2)
+        if mn > best:
+            best, bt = mn, c
+    return bt

@@ -1,0 +1,240 @@
+"""Fluid edges ∩ γ^s and the ε̂ rule (§4.1.1, Fig. 3).
+
+Our reading of the rule, made robust and deterministic:
+
+* Every fluid edge keeps one intersection with γ^s, the first along the curve
+  (smallest global parameter τ = segment + s); the paper takes "one, arbitrarily chosen".
+* An intersection within ``1e-9`` (relative) of an edge end is a *vertex hit*: the curve
+  passes through that vertex, which then lies on γ^s without moving (it is snapped onto
+  γ^s if interior) and counts as moved.
+* Shifts are made in passes: intersect, then process the candidate edges (ε < ε̂ or
+  ε > 1 − ε̂) nearest-vertex-first (ties by edge number); the near vertex moves onto the
+  intersection unless it is already on γ^s (each vertex moves at most once), it is a
+  wall corner, it is a wall vertex and the edge is not that wall (a wall vertex may only
+  slide along its straight wall), or the move would leave an incident triangle with less
+  than ``min_area_ratio`` of its base area.  Edges touching a vertex moved in the same
+  pass wait for the next pass, which intersects the moved mesh again.  Passes stop when
+  nothing moves; the cut edges left then get a new node each, with a reason code.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from valvepetsc.cutcell.curve import _closest_on_segment, _eval, _line_roots
+
+# action codes of a cut edge
+SHIFT_V0 = 0  # first vertex (edges[e, 0]) moved onto γ^s, ε < ε̂
+SHIFT_V1 = 1  # second vertex moved, ε > 1 − ε̂
+NODE = 2  # node added, ε̂ ≤ ε ≤ 1 − ε̂
+NODE_LOCKED = 3  # node added, the near vertex already lies on γ^s
+NODE_WALL = 4  # node added, the near vertex may not leave its wall (or is a corner)
+NODE_SHAPE = 5  # node added, moving the near vertex would squash a triangle
+
+T_TOL = 1e-9  # relative distance along an edge that counts as its end vertex
+
+
+@njit(cache=True)
+def edge_cuts(P, E, S, sbox, on_seg, on_s):
+    """First intersection of every edge with γ^s away from its ends.
+
+    Vertex hits (intersections at an edge end) are recorded in ``on_seg``/``on_s``
+    (in place) instead.  Returns cut (ne,) bool, t (ne,), seg (ne,), s (ne,).
+    """
+    ne = E.shape[0]
+    M = S.shape[0]
+    cut = np.zeros(ne, dtype=np.bool_)
+    tt = np.zeros(ne)
+    sg = np.full(ne, -1, dtype=np.int64)
+    ss = np.zeros(ne)
+    best = np.full(ne, 1e300)
+    for g in range(M):
+        x0, y0, x1, y1 = sbox[g, 0], sbox[g, 1], sbox[g, 2], sbox[g, 3]
+        for e in range(ne):
+            a = E[e, 0]
+            b = E[e, 1]
+            ax, ay, bx, by = P[a, 0], P[a, 1], P[b, 0], P[b, 1]
+            if max(ax, bx) < x0 or min(ax, bx) > x1 or max(ay, by) < y0 or min(ay, by) > y1:
+                continue
+            dx = bx - ax
+            dy = by - ay
+            L2 = dx * dx + dy * dy
+            n, r0, r1 = _line_roots(S, g, ax, ay, -dy, dx)
+            if n == -1:
+                # the segment lies on the edge's line: ends of either inside the other
+                L = np.sqrt(L2)
+                for v in (a, b):
+                    s, px, py, d2 = _closest_on_segment(S, g, P[v, 0], P[v, 1])
+                    if np.sqrt(d2) <= T_TOL * L and on_seg[v] < 0:
+                        on_seg[v] = g
+                        on_s[v] = s
+                for i in range(2):
+                    s = float(i)
+                    px, py = _eval(S, g, s)
+                    t = ((px - ax) * dx + (py - ay) * dy) / L2
+                    if T_TOL < t < 1.0 - T_TOL and g + s < best[e]:
+                        best[e] = g + s
+                        cut[e] = True
+                        tt[e] = t
+                        sg[e] = g
+                        ss[e] = s
+                continue
+            for i in range(n):
+                s = r0 if i == 0 else r1
+                px, py = _eval(S, g, s)
+                t = ((px - ax) * dx + (py - ay) * dy) / L2
+                if t < -T_TOL or t > 1.0 + T_TOL:
+                    continue
+                if t <= T_TOL:
+                    if on_seg[a] < 0:
+                        on_seg[a] = g
+                        on_s[a] = s
+                    continue
+                if t >= 1.0 - T_TOL:
+                    if on_seg[b] < 0:
+                        on_seg[b] = g
+                        on_s[b] = s
+                    continue
+                if g + s < best[e]:
+                    best[e] = g + s
+                    cut[e] = True
+                    tt[e] = t
+                    sg[e] = g
+                    ss[e] = s
+    # an edge whose end became a vertex hit later in the loop: drop a cut at that end
+    for e in range(ne):
+        if cut[e] and ((tt[e] <= T_TOL and on_seg[E[e, 0]] >= 0) or (tt[e] >= 1 - T_TOL and on_seg[E[e, 1]] >= 0)):
+            cut[e] = False
+    return cut, tt, sg, ss
+
+
+@njit(cache=True)
+def _shape_ok(P, T, v2t_ptr, v2t_idx, area0, v, x, y, min_ratio):
+    for q in range(v2t_ptr[v], v2t_ptr[v + 1]):
+        t = v2t_idx[q]
+        px = np.empty(3)
+        py = np.empty(3)
+        for i in range(3):
+            w = T[t, i]
+            if w == v:
+                px[i] = x
+                py[i] = y
+            else:
+                px[i] = P[w, 0]
+                py[i] = P[w, 1]
+        a2 = (px[1] - px[0]) * (py[2] - py[0]) - (px[2] - px[0]) * (py[1] - py[0])
+        if a2 < min_ratio * area0[t]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _block_reason(P, T, E, S, v2t_ptr, v2t_idx, area0, vkind, ebound, on_seg, e, v, g, s, min_ratio):
+    """0 if vertex v may move onto (g, s) along edge e, else the NODE_* reason."""
+    if on_seg[v] >= 0:
+        return NODE_LOCKED
+    if vkind[v] == 2 or (vkind[v] == 1 and not ebound[e]):
+        return NODE_WALL
+    x, y = _eval(S, g, s)
+    if not _shape_ok(P, T, v2t_ptr, v2t_idx, area0, v, x, y, min_ratio):
+        return NODE_SHAPE
+    return 0
+
+
+@njit(cache=True)
+def apply_eps_rule(P, T, E, S, sbox, eps_hat, vkind, ebound, v2t_ptr, v2t_idx, area0,
+                   min_ratio, on_seg, on_s, max_pass):
+    """Shift vertices onto γ^s by the ε̂ rule (in place on P, on_seg, on_s).
+
+    Returns the final cuts (cut, t, seg, s, action per edge) and the shift records
+    (edge, vertex, ε) in the order made.
+    """
+    nv = P.shape[0]
+    ne = E.shape[0]
+    rec_e = np.empty(nv, dtype=np.int64)
+    rec_v = np.empty(nv, dtype=np.int64)
+    rec_t = np.empty(nv)
+    nrec = 0
+    cut, tt, sg, ss = edge_cuts(P, E, S, sbox, on_seg, on_s)
+    for _ in range(max_pass):
+        key = np.full(ne, 2.0)
+        for e in range(ne):
+            if cut[e]:
+                if tt[e] < eps_hat:
+                    key[e] = tt[e]
+                elif tt[e] > 1.0 - eps_hat:
+                    key[e] = 1.0 - tt[e]
+        order = np.argsort(key, kind="mergesort")
+        touched = np.zeros(nv, dtype=np.bool_)
+        nmoved = 0
+        for e in order:
+            if key[e] > 1.0:
+                break
+            a = E[e, 0]
+            b = E[e, 1]
+            if touched[a] or touched[b]:
+                continue
+            v = a if tt[e] < eps_hat else b
+            if _block_reason(P, T, E, S, v2t_ptr, v2t_idx, area0, vkind, ebound, on_seg,
+                             e, v, sg[e], ss[e], min_ratio) != 0:
+                continue
+            x, y = _eval(S, sg[e], ss[e])
+            P[v, 0] = x
+            P[v, 1] = y
+            on_seg[v] = sg[e]
+            on_s[v] = ss[e]
+            touched[v] = True
+            rec_e[nrec] = e
+            rec_v[nrec] = v
+            rec_t[nrec] = tt[e]
+            nrec += 1
+            nmoved += 1
+        if nmoved == 0:
+            break
+        cut, tt, sg, ss = edge_cuts(P, E, S, sbox, on_seg, on_s)
+    action = np.full(ne, -1, dtype=np.int64)
+    for e in range(ne):
+        if not cut[e]:
+            continue
+        if tt[e] < eps_hat or tt[e] > 1.0 - eps_hat:
+            v = E[e, 0] if tt[e] < eps_hat else E[e, 1]
+            r = _block_reason(P, T, E, S, v2t_ptr, v2t_idx, area0, vkind, ebound, on_seg,
+                              e, v, sg[e], ss[e], min_ratio)
+            action[e] = r if r != 0 else NODE
+        else:
+            action[e] = NODE
+    return cut, tt, sg, ss, action, rec_e[:nrec], rec_v[:nrec], rec_t[:nrec]
+
+
+@njit(cache=True)
+def vertex_kinds(P, E, ebound, etag, nv):
+    """0 interior, 1 on a straight wall (may slide along it), 2 corner / fixed."""
+    cnt = np.zeros(nv, dtype=np.int64)
+    nb = np.full((nv, 2), -1, dtype=np.int64)
+    for e in range(E.shape[0]):
+        if not ebound[e]:
+            continue
+        for v in (E[e, 0], E[e, 1]):
+            if cnt[v] < 2:
+                nb[v, cnt[v]] = e
+            cnt[v] += 1
+    kind = np.zeros(nv, dtype=np.int64)
+    for v in range(nv):
+        if cnt[v] == 0:
+            continue
+        if cnt[v] != 2 or etag[nb[v, 0]] != etag[nb[v, 1]]:
+            kind[v] = 2
+            continue
+        e0 = nb[v, 0]
+        e1 = nb[v, 1]
+        d0x = P[E[e0, 1], 0] - P[E[e0, 0], 0]
+        d0y = P[E[e0, 1], 1] - P[E[e0, 0], 1]
+        d1x = P[E[e1, 1], 0] - P[E[e1, 0], 0]
+        d1y = P[E[e1, 1], 1] - P[E[e1, 0], 1]
+        cr = abs(d0x * d1y - d0y * d1x)
+        if cr <= 1e-10 * np.sqrt((d0x * d0x + d0y * d0y) * (d1x * d1x + d1y * d1y)):
+            kind[v] = 1
+        else:
+            kind[v] = 2
+    return kind

@@ -1,0 +1,269 @@
+"""Point location in (possibly curved) P2 triangulations: a uniform grid index (§4.6).
+
+Every cell is registered in the grid cells its box overlaps (box of the vertices and of
+the Bézier control points of its edges, so curved cells are covered); a query tests the
+few cells of its grid cell.  Straight cells are inverted exactly by barycentric
+coordinates, curved ones by Newton on the P2 map started there.  With thousands of
+cells a grid cell holds a handful of triangles, so the cost per point is O(1); a walk
+over the adjacency would only pay off with far larger meshes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def cell_boxes(coords):
+    """(nt, 4) boxes of P2 cells ``coords`` (nt, 6, 2)."""
+    nt = coords.shape[0]
+    out = np.empty((nt, 4))
+    for t in range(nt):
+        x0 = 1e300
+        y0 = 1e300
+        x1 = -1e300
+        y1 = -1e300
+        for i in range(3):
+            x0 = min(x0, coords[t, i, 0])
+            x1 = max(x1, coords[t, i, 0])
+            y0 = min(y0, coords[t, i, 1])
+            y1 = max(y1, coords[t, i, 1])
+        for k in range(3):
+            a = k
+            b = (k + 1) % 3
+            cx = 2.0 * coords[t, 3 + k, 0] - 0.5 * (coords[t, a, 0] + coords[t, b, 0])
+            cy = 2.0 * coords[t, 3 + k, 1] - 0.5 * (coords[t, a, 1] + coords[t, b, 1])
+            x0 = min(x0, cx)
+            x1 = max(x1, cx)
+            y0 = min(y0, cy)
+            y1 = max(y1, cy)
+        out[t, 0] = x0
+        out[t, 1] = y0
+        out[t, 2] = x1
+        out[t, 3] = y1
+    return out
+
+
+@njit(cache=True)
+def build_grid(boxes, active):
+    """Uniform grid over the boxes of the active cells: (origin+size (4,), dims (2,), ptr, idx)."""
+    nt = boxes.shape[0]
+    x0 = 1e300
+    y0 = 1e300
+    x1 = -1e300
+    y1 = -1e300
+    nact = 0
+    area = 0.0
+    for t in range(nt):
+        if not active[t]:
+            continue
+        nact += 1
+        x0 = min(x0, boxes[t, 0])
+        y0 = min(y0, boxes[t, 1])
+        x1 = max(x1, boxes[t, 2])
+        y1 = max(y1, boxes[t, 3])
+        area += (boxes[t, 2] - boxes[t, 0]) * (boxes[t, 3] - boxes[t, 1])
+    if nact == 0:
+        x0, y0, x1, y1 = 0.0, 0.0, 1.0, 1.0
+    w = max(x1 - x0, 1e-300)
+    h = max(y1 - y0, 1e-300)
+    # cell size of about the mean box size: a few cells per box, a few boxes per cell
+    cs = np.sqrt(max(area / max(nact, 1), 1e-300))
+    nx = max(1, min(4096, int(w / cs) + 1))
+    ny = max(1, min(4096, int(h / cs) + 1))
+    geo = np.array([x0, y0, w / nx, h / ny])
+    dims = np.array([nx, ny])
+    count = np.zeros(nx * ny + 1, dtype=np.int64)
+    for t in range(nt):
+        if not active[t]:
+            continue
+        i0 = min(nx - 1, max(0, int((boxes[t, 0] - x0) / geo[2])))
+        i1 = min(nx - 1, max(0, int((boxes[t, 2] - x0) / geo[2])))
+        j0 = min(ny - 1, max(0, int((boxes[t, 1] - y0) / geo[3])))
+        j1 = min(ny - 1, max(0, int((boxes[t, 3] - y0) / geo[3])))
+        for j in range(j0, j1 + 1):
+            for i in range(i0, i1 + 1):
+                count[j * nx + i + 1] += 1
+    ptr = np.cumsum(count)
+    fill = ptr[:-1].copy()
+    idx = np.empty(ptr[-1], dtype=np.int64)
+    for t in range(nt):
+        if not active[t]:
+            continue
+        i0 = min(nx - 1, max(0, int((boxes[t, 0] - x0) / geo[2])))
+        i1 = min(nx - 1, max(0, int((boxes[t, 2] - x0) / geo[2])))
+        j0 = min(ny - 1, max(0, int((boxes[t, 1] - y0) / geo[3])))
+        j1 = min(ny - 1, max(0, int((boxes[t, 3] - y0) / geo[3])))
+        for j in range(j0, j1 + 1):
+            for i in range(i0, i1 + 1):
+                c = j * nx + i
+                idx[fill[c]] = t
+                fill[c] += 1
+    return geo, dims, ptr, idx
+
+
+@njit(cache=True)
+def _affine_local(coords, t, x, y):
+    ax, ay = coords[t, 0, 0], coords[t, 0, 1]
+    j00 = coords[t, 1, 0] - ax
+    j10 = coords[t, 1, 1] - ay
+    j01 = coords[t, 2, 0] - ax
+    j11 = coords[t, 2, 1] - ay
+    det = j00 * j11 - j01 * j10
+    if det == 0.0:
+        return 0.0, 0.0, False
+    rx = x - ax
+    ry = y - ay
+    return (j11 * rx - j01 * ry) / det, (-j10 * rx + j00 * ry) / det, True
+
+
+@njit(cache=True)
+def p2_map(coords, t, X, Y):
+    """Physical point and Jacobian of the P2 map of cell t at (X, Y)."""
+    l0 = 1.0 - X - Y
+    n = np.empty(6)
+    dX = np.empty(6)
+    dY = np.empty(6)
+    n[0] = l0 * (2 * l0 - 1)
+    n[1] = X * (2 * X - 1)
+    n[2] = Y * (2 * Y - 1)
+    n[3] = 4 * l0 * X
+    n[4] = 4 * X * Y
+    n[5] = 4 * Y * l0
+    dX[0] = -(4 * l0 - 1)
+    dY[0] = -(4 * l0 - 1)
+    dX[1] = 4 * X - 1
+    dY[1] = 0.0
+    dX[2] = 0.0
+    dY[2] = 4 * Y - 1
+    dX[3] = 4 * (l0 - X)
+    dY[3] = -4 * X
+    dX[4] = 4 * Y
+    dY[4] = 4 * X
+    dX[5] = -4 * Y
+    dY[5] = 4 * (l0 - Y)
+    x = 0.0
+    y = 0.0
+    a = 0.0
+    b = 0.0
+    c = 0.0
+    d = 0.0
+    for k in range(6):
+        x += n[k] * coords[t, k, 0]
+        y += n[k] * coords[t, k, 1]
+        a += dX[k] * coords[t, k, 0]
+        b += dY[k] * coords[t, k, 0]
+        c += dX[k] * coords[t, k, 1]
+        d += dY[k] * coords[t, k, 1]
+    return x, y, a, b, c, d
+
+
+@njit(cache=True)
+def local_coords(coords, curved, t, x, y):
+    """Reference coordinates of (x, y) in cell t (Newton on curved cells); ok flag."""
+    X, Y, ok = _affine_local(coords, t, x, y)
+    if not ok or not curved[t]:
+        return X, Y, ok
+    for _ in range(25):
+        px, py, a, b, c, d = p2_map(coords, t, X, Y)
+        det = a * d - b * c
+        if det == 0.0:
+            return X, Y, False
+        rx = x - px
+        ry = y - py
+        dX = (d * rx - b * ry) / det
+        dY = (-c * rx + a * ry) / det
+        X += dX
+        Y += dY
+        if abs(dX) + abs(dY) < 1e-15:
+            break
+    return X, Y, True
+
+
+@njit(cache=True)
+def locate_points(coords, curved, active, prefer, geo, dims, ptr, idx, pts, tol):
+    """Cell and reference coordinates of every point.
+
+    Among the active cells holding a point (barycentrics ≥ −tol) it takes a ``prefer``
+    cell if there is one, else the cell the point is deepest in.  A point in no cell
+    gets the nearest candidate of its grid cell with clamped coordinates and
+    ``found = False`` (cell −1 if the grid cell is empty).
+    """
+    n = pts.shape[0]
+    cell = np.full(n, -1, dtype=np.int64)
+    loc = np.zeros((n, 2))
+    found = np.zeros(n, dtype=np.bool_)
+    nx, ny = dims[0], dims[1]
+    for p in range(n):
+        x, y = pts[p, 0], pts[p, 1]
+        i = int(np.floor((x - geo[0]) / geo[2]))
+        j = int(np.floor((y - geo[1]) / geo[3]))
+        best = -1e300
+        bestpref = False
+        bt = -1
+        bX = 0.0
+        bY = 0.0
+        i = min(max(i, 0), nx - 1)
+        j = min(max(j, 0), ny - 1)
+        for jj in range(j, j + 1):
+            for ii in range(i, i + 1):
+                c = jj * nx + ii
+                for q in range(ptr[c], ptr[c + 1]):
+                    t = idx[q]
+                    if not active[t]:
+                        continue
+                    X, Y, ok = local_coords(coords, curved, t, x, y)
+                    if not ok:
+                        continue
+                    m = min(X, Y, 1.0 - X - Y)
+                    inside = m >= -tol
+                    pr = inside and prefer[t]
+                    if (pr and not bestpref) or (pr == bestpref and m > best):
+                        best = m
+                        bestpref = pr
+                        bt = t
+                        bX = X
+                        bY = Y
+        if bt >= 0:
+            cell[p] = bt
+            found[p] = best >= -tol
+            if not found[p]:
+                # clamp onto the reference triangle
+                bX = max(bX, 0.0)
+                bY = max(bY, 0.0)
+                s = bX + bY
+                if s > 1.0:
+                    bX /= s
+                    bY /= s
+            loc[p, 0] = bX
+            loc[p, 1] = bY
+    return cell, loc, found
+
+
+class Locator:
+    """Grid index of a P2 triangulation for repeated point location.
+
+    Parameters
+    ----------
+    coords : (nt, 6, 2) P2 cell coordinates.
+    active : (nt,) bool, cells that may hold points (default all).
+    """
+
+    def __init__(self, coords: np.ndarray, active: np.ndarray | None = None):
+        self.coords = np.ascontiguousarray(coords, dtype=np.float64)
+        nt = len(self.coords)
+        self.active = np.ones(nt, dtype=np.bool_) if active is None else np.asarray(active, bool)
+        mid = 0.5 * (self.coords[:, [0, 1, 2]] + self.coords[:, [1, 2, 0]])
+        scale = np.abs(self.coords[:, :3]).max(axis=(1, 2)) + 1e-300
+        self.curved = np.abs(self.coords[:, 3:] - mid).max(axis=(1, 2)) > 1e-14 * scale
+        self.grid = build_grid(cell_boxes(self.coords), self.active)
+
+    def locate(self, pts: np.ndarray, tol: float = 1e-10, prefer: np.ndarray | None = None):
+        """(cell, reference coords (n, 2), found) of points ``pts`` (n, 2)."""
+        pts = np.ascontiguousarray(pts, dtype=np.float64).reshape(-1, 2)
+        if prefer is None:
+            prefer = np.zeros(len(self.coords), dtype=np.bool_)
+        return locate_points(
+            self.coords, self.curved, self.active, prefer, *self.grid, pts, tol
+        )
