@@ -43,6 +43,27 @@ $(VENV)/.pip-done: $(VENV)/.apt-done pyproject.toml
 
 install: $(VENV)/.pip-done  ## apt + venv + pip (skipped when done)
 
+DEFAULT_RUN := runs/dfg_2d1.toml
+run: install                ## the default experiment (make run RUN=runs/x.toml ARGS="-snes_monitor")
+	$(PY) -m valvepetsc run $(or $(RUN),$(DEFAULT_RUN)) $(ARGS)
+
+test: test-serial test-mpi  ## all tests: serial, then the mpi ones under mpirun -n 2
+
+test-serial: install
+	$(PY) -m pytest -m "not mpi" $(PYTEST_ARGS)
+
+test-mpi: install
+	$(MPIRUN) $(PY) -m pytest -q -m mpi -p no:cacheprovider $(PYTEST_ARGS)
+
+dfg-2d1: install            ## DFG 2D-1 (steady, Re = 20) with errors against the reference
+	$(PY) -m valvepetsc run runs/dfg_2d1.toml $(ARGS)
+
+dfg-2d2: install            ## DFG 2D-2 (Re = 100, periodic): Strouhal, max drag/lift
+	$(PY) -m valvepetsc run runs/dfg_2d2.toml $(ARGS)
+
+bench: install              ## where the time goes: assemble / factorise / solve per Newton iteration
+	$(PY) bench/bench_fluid.py
+
 .PHONY: meshes
 meshes: $(VENV)/.pip-done  ## base fluid meshes (gmsh) → meshes/*.msh
 	$(PY) -m valvepetsc.geometry meshes dfg slab mitral_coarse mitral_coarse+ mitral_fine

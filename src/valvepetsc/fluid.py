@@ -119,3 +119,72 @@ class PressureTerm:
     def element_arrays(self, x, cells):
         k = len(cells)
         return np.zeros((k, 6, 6)), self.pressure(self.t) * self._wn[cells]
+
+
+def _part_axis(mesh: TriMesh, name: str) -> int:
+    """0 if boundary part ``name`` is a vertical line (x const.), 1 if horizontal."""
+    e = mesh.boundary_edges(name)
+    p = mesh.points[mesh.edges[e]]
+    d = np.abs(p[:, 1] - p[:, 0])
+    scale = np.ptp(mesh.points, axis=0).max()
+    if np.all(d[:, 0] <= 1e-12 * scale) and np.all(np.abs(mesh.midpoints[e, 0] - p[:, 0, 0]) <= 1e-12 * scale):
+        return 0
+    if np.all(d[:, 1] <= 1e-12 * scale) and np.all(np.abs(mesh.midpoints[e, 1] - p[:, 0, 1]) <= 1e-12 * scale):
+        return 1
+    raise ValueError(f"boundary '{name}' is not a straight axis-aligned line")
+
+
+def _space_factor(profile, x: np.ndarray, axis: int) -> np.ndarray:
+    if profile.space == "uniform":
+        return np.ones(len(x))
+    s = x[:, 1 - axis]
+    lo, hi = s.min(), s.max()
+    r = (s - lo) / (hi - lo)
+    return 4.0 * r * (1.0 - r)
+
+
+class VelocityConditions:
+    """Dirichlet rows of the velocity conditions of a run, re-evaluated at each time.
+
+    Conditions are applied in the order given: where parts share a node (a corner),
+    the later one wins.  ``slip`` fixes the normal component of an axis-aligned part.
+    """
+
+    def __init__(self, mesh: TriMesh, layout, bcs):
+        xn = mesh.node_coords()
+        entries: dict[int, tuple] = {}
+        for bc in bcs:
+            nodes = mesh.boundary_nodes(bc.boundary)
+            if bc.kind == "velocity":
+                axis = _part_axis(mesh, bc.boundary) if any(
+                    p is not None and p.space != "uniform" for p in (bc.u1, bc.u2)) else 0
+                for comp, prof in ((0, bc.u1), (1, bc.u2)):
+                    if prof is None:
+                        continue
+                    space = prof.amplitude * _space_factor(prof, xn[nodes], axis)
+                    for d, s in zip(velocity_dofs(layout, nodes, comp), space):
+                        entries[int(d)] = (s, prof)
+            elif bc.kind == "slip":
+                comp = _part_axis(mesh, bc.boundary)  # x = const. line: normal is x
+                for d in velocity_dofs(layout, nodes, comp):
+                    entries[int(d)] = (0.0, None)
+        order = sorted(entries)
+        self.dofs = np.array(order, dtype=np.int64)
+        self._space = np.array([entries[d][0] for d in order])
+        profiles = [entries[d][1] for d in order]
+        uniq = list({id(p): p for p in profiles if p is not None}.values())
+        self._groups = [(p, np.array([q is p for q in profiles])) for p in uniq]
+
+    def values(self, t: float) -> np.ndarray:
+        """Dirichlet values at time ``t``."""
+        v = np.zeros(len(self.dofs))
+        for prof, mask in self._groups:
+            v[mask] = self._space[mask] * prof.time_factor(t)
+        return v
+
+
+def natural_terms(mesh: TriMesh, layout, bcs) -> list[PressureTerm]:
+    """The pressure (Eq. 21) terms of a run's conditions."""
+    return [PressureTerm(mesh, layout, bc.boundary,
+                         lambda t, p=bc.p: p.amplitude * p.time_factor(t))
+            for bc in bcs if bc.kind == "pressure"]

@@ -1,0 +1,327 @@
+"""Run files (TOML) → frozen, validated, SI-valued settings.  Data only: nothing in a
+run file is ever evaluated as code.
+
+A quantity is a bare number (SI) or a string ``"<number> <unit>"`` with a unit from
+:data:`UNITS` of the right dimension.  Unknown keys, unknown units, wrong dimensions
+and out-of-range values raise :class:`ConfigError` naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path, PurePosixPath
+from types import MappingProxyType
+from typing import Any, Mapping
+
+
+class ConfigError(ValueError):
+    """A user mistake in a run file or on the command line (one line, no traceback)."""
+
+
+UNITS: Mapping[str, Mapping[str, float]] = MappingProxyType({
+    "length": {"m": 1.0, "cm": 1e-2, "mm": 1e-3},
+    "time": {"s": 1.0, "ms": 1e-3},
+    "velocity": {"m/s": 1.0, "cm/s": 1e-2, "mm/s": 1e-3},
+    "pressure": {"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "mmHg": 133.322387415},
+    "viscosity": {"Pa s": 1.0, "Pa*s": 1.0, "mPa s": 1e-3, "mPa*s": 1e-3},
+    "density": {"kg/m^3": 1.0, "kg/m3": 1.0, "g/cm^3": 1e3},
+    "force_per_length": {"N/m": 1.0},
+    "1": {"": 1.0},
+})
+
+
+def quantity(value: Any, dim: str, where: str) -> float:
+    """SI value of a number or ``"<number> <unit>"`` string of dimension ``dim``."""
+    if isinstance(value, bool):
+        raise ConfigError(f"{where}: expected a {dim} quantity, got {value!r}")
+    if isinstance(value, (int, float)):
+        return float(value)
+    if not isinstance(value, str):
+        raise ConfigError(f"{where}: expected a {dim} quantity, got {value!r}")
+    number, _, unit = value.strip().partition(" ")
+    unit = unit.strip()
+    try:
+        x = float(number)
+    except ValueError:
+        raise ConfigError(f"{where}: cannot read a number in {value!r}") from None
+    table = UNITS[dim]
+    if unit not in table:
+        known = ", ".join(u for u in table if u) or "none (a plain number)"
+        raise ConfigError(f"{where}: unknown unit '{unit}' for a {dim} (use {known})")
+    return x * table[unit]
+
+
+class _Table:
+    """Checked access to one TOML table: every key must be consumed or it is an error."""
+
+    def __init__(self, data: Mapping[str, Any], where: str):
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"{where}: expected a table")
+        self.data, self.where, self.used = dict(data), where, set()
+
+    def get(self, key: str, default: Any = ..., kind: type | tuple | None = None) -> Any:
+        self.used.add(key)
+        if key not in self.data:
+            if default is ...:
+                raise ConfigError(f"{self.where}: missing key '{key}'")
+            return default
+        v = self.data[key]
+        if kind is not None and not isinstance(v, kind):
+            raise ConfigError(f"{self.where}.{key}: expected {_kind_name(kind)}, got {v!r}")
+        return v
+
+    def q(self, key: str, dim: str, default: Any = ..., positive: bool = False,
+          nonnegative: bool = False) -> float:
+        v = self.get(key, default)
+        if v is None:
+            return None
+        x = quantity(v, dim, f"{self.where}.{key}")
+        if positive and not x > 0:
+            raise ConfigError(f"{self.where}.{key}: must be > 0, got {v!r}")
+        if nonnegative and not x >= 0:
+            raise ConfigError(f"{self.where}.{key}: must be ≥ 0, got {v!r}")
+        if not math.isfinite(x):
+            raise ConfigError(f"{self.where}.{key}: must be finite, got {v!r}")
+        return x
+
+    def sub(self, key: str, default: Any = ...) -> "_Table":
+        return _Table(self.get(key, {} if default is ... else default), f"{self.where}.{key}")
+
+    def done(self) -> None:
+        extra = sorted(set(self.data) - self.used)
+        if extra:
+            raise ConfigError(f"{self.where}: unknown key '{extra[0]}'"
+                              + (f" (known: {', '.join(sorted(self.used))})" if self.used else ""))
+
+
+def _kind_name(kind) -> str:
+    names = {str: "a string", bool: "true/false", int: "an integer", float: "a number",
+             list: "a list", dict: "a table"}
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    return " or ".join(names.get(k, k.__name__) for k in kinds)
+
+
+# ---------------------------------------------------------------------------------------
+# Profiles: named forms with parameters, never expressions.
+
+SPACE_FORMS = ("uniform", "parabolic")
+TIME_FORMS = ("constant", "sin", "ramp")
+
+
+@dataclass(frozen=True)
+class Profile:
+    """g(x, t) = amplitude · space(x) · time(t).
+
+    space: ``uniform`` (1) or ``parabolic`` (4 s (1 − s) across the part, s ∈ [0, 1]
+    along its extent in y or x); time: ``constant``, ``sin`` (sin(2π t / period)) or
+    ``ramp`` (min(t / period, 1), or ½(1 − cos(π t / period)) smoothing).
+    """
+
+    amplitude: float
+    space: str = "uniform"
+    time: str = "constant"
+    period: float = 1.0
+
+    def time_factor(self, t: float) -> float:
+        if self.time == "sin":
+            return math.sin(2.0 * math.pi * t / self.period)
+        if self.time == "ramp":
+            return 0.5 * (1.0 - math.cos(math.pi * min(t / self.period, 1.0)))
+        return 1.0
+
+
+def _profile(v: Any, dim: str, where: str) -> Profile:
+    if not isinstance(v, Mapping):
+        return Profile(quantity(v, dim, where))
+    t = _Table(v, where)
+    p = Profile(t.q("amplitude", dim), t.get("space", "uniform", str), t.get("time", "constant", str),
+                t.q("period", "time", 1.0, positive=True))
+    t.done()
+    if p.space not in SPACE_FORMS:
+        raise ConfigError(f"{where}.space: unknown form '{p.space}' (use {', '.join(SPACE_FORMS)})")
+    if p.time not in TIME_FORMS:
+        raise ConfigError(f"{where}.time: unknown form '{p.time}' (use {', '.join(TIME_FORMS)})")
+    return p
+
+
+# ---------------------------------------------------------------------------------------
+# Settings
+
+
+@dataclass(frozen=True)
+class BC:
+    """A condition on one named boundary part.
+
+    kind ``velocity``: components ``u1``/``u2`` (Profile or None = free); ``slip``: normal
+    velocity 0; ``pressure``: natural σ·n = −p n (Eq. 21); ``free``: traction-free.
+    """
+
+    boundary: str
+    kind: str
+    u1: Profile | None = None
+    u2: Profile | None = None
+    p: Profile | None = None
+
+
+@dataclass(frozen=True)
+class MeshSpec:
+    file: Path
+    build: str | None = None
+    params: Mapping[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Fluid:
+    rho: float
+    eta: float
+
+
+@dataclass(frozen=True)
+class Time:
+    """``steady`` or backward Euler / BDF2 from 0 to ``t_end`` with step ``dt``."""
+
+    steady: bool = True
+    dt: float = 0.0
+    t_end: float = 0.0
+    scheme: str = "euler"
+    save_every: int = 1
+
+
+@dataclass(frozen=True)
+class Post:
+    """Derived quantities of a flow run (§5; DFG benchmark normalisation).
+
+    ``forces``: boundary part whose drag/lift are computed (volume-integral form);
+    coefficients 2F / (ρ U² D).  ``pressure_points``: Δp = p(a) − p(b).
+    ``reference``: published values to print relative errors against.
+    """
+
+    forces: str | None = None
+    U_mean: float = 1.0
+    D: float = 1.0
+    pressure_points: tuple = ()
+    reference: Mapping[str, float] = field(default_factory=dict)
+
+
+REFERENCE_KEYS = ("c_D", "c_L", "dp", "St", "c_D_max", "c_L_max")
+
+
+def _post(t: "_Table") -> Post:
+    pts = t.get("pressure_points", [], list)
+    if pts and (len(pts) != 2 or any(not isinstance(p, list) or len(p) != 2 for p in pts)):
+        raise ConfigError(f"{t.where}.pressure_points: expected two [x, y] points")
+    r = t.sub("reference", {})
+    ref = {k: float(r.get(k, kind=(int, float))) for k in REFERENCE_KEYS if k in r.data}
+    r.done()
+    post = Post(t.get("forces", None, str), t.q("U_mean", "velocity", 1.0, positive=True),
+                t.q("D", "length", 1.0, positive=True),
+                tuple(tuple(quantity(c, "length", f"{t.where}.pressure_points") for c in p) for p in pts),
+                MappingProxyType(ref))
+    t.done()
+    return post
+
+
+@dataclass(frozen=True)
+class Run:
+    path: Path
+    name: str
+    experiment: str
+    mesh: MeshSpec
+    fluid: Fluid
+    time: Time
+    bcs: tuple[BC, ...]
+    output: Path
+    petsc: Mapping[str, Any]
+    post: Post
+    raw: Mapping[str, Any]
+
+
+EXPERIMENTS = ("fluid",)
+
+
+def _safe_output(path: str, where: str) -> Path:
+    p = PurePosixPath(path)
+    if p.is_absolute() or ".." in p.parts or not p.parts:
+        raise ConfigError(f"{where}: output dir must be a relative path inside the project, got '{path}'")
+    return Path(*p.parts)
+
+
+def _bc(v: Any, where: str) -> BC:
+    t = _Table(v, where)
+    boundary = t.get("boundary", kind=str)
+    kind = t.get("type", "velocity", str)
+    if kind == "velocity":
+        u1 = t.get("u1", None)
+        u2 = t.get("u2", None)
+        if "u" in t.data:
+            if u1 is not None or u2 is not None:
+                raise ConfigError(f"{where}: give 'u' or 'u1'/'u2', not both")
+            u1 = u2 = t.get("u")
+        bc = BC(boundary, kind,
+                None if u1 is None else _profile(u1, "velocity", f"{where}.u1"),
+                None if u2 is None else _profile(u2, "velocity", f"{where}.u2"))
+        if bc.u1 is None and bc.u2 is None:
+            raise ConfigError(f"{where}: a velocity condition needs 'u', 'u1' or 'u2'")
+    elif kind == "pressure":
+        bc = BC(boundary, kind, p=_profile(t.get("p"), "pressure", f"{where}.p"))
+    elif kind in ("slip", "free"):
+        bc = BC(boundary, kind)
+    else:
+        raise ConfigError(f"{where}.type: unknown condition '{kind}' (use velocity, slip, pressure, free)")
+    t.done()
+    return bc
+
+
+def load(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Run:
+    """Read and validate a run file.  Raises :class:`ConfigError` on any mistake."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"run file not found: {path}")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: not valid TOML ({e})") from None
+    for k, v in (overrides or {}).items():
+        data[k] = v
+    top = _Table(data, str(path))
+    name = top.get("name", path.stem, str)
+    experiment = top.get("experiment", "fluid", str)
+    if experiment not in EXPERIMENTS:
+        raise ConfigError(f"{path}.experiment: unknown '{experiment}' (use {', '.join(EXPERIMENTS)})")
+
+    m = top.sub("mesh")
+    mesh = MeshSpec(Path(m.get("file", kind=str)), m.get("build", None, str),
+                    MappingProxyType(dict(m.get("params", {}, dict))))
+    m.done()
+
+    f = top.sub("fluid")
+    fluid = Fluid(f.q("rho", "density", positive=True), f.q("eta", "viscosity", positive=True))
+    f.done()
+
+    tt = top.sub("time", {})
+    steady = tt.get("steady", True, bool)
+    if steady:
+        time = Time(True)
+    else:
+        time = Time(False, tt.q("dt", "time", positive=True), tt.q("t_end", "time", positive=True),
+                    tt.get("scheme", "euler", str), tt.get("save_every", 1, int))
+        if time.scheme not in ("euler", "bdf2"):
+            raise ConfigError(f"{tt.where}.scheme: unknown '{time.scheme}' (use euler, bdf2)")
+        if time.save_every < 1:
+            raise ConfigError(f"{tt.where}.save_every: must be ≥ 1")
+    tt.done()
+
+    bcs_raw = top.get("bc", [], list)
+    bcs = tuple(_bc(b, f"{path}.bc[{i}]") for i, b in enumerate(bcs_raw))
+
+    o = top.sub("output", {})
+    output = _safe_output(o.get("dir", f"out/{name}", str), f"{o.where}.dir")
+    o.done()
+
+    petsc = MappingProxyType(dict(top.get("petsc", {}, dict)))
+    post = _post(top.sub("post", {}))
+    top.done()
+    return Run(path, name, experiment, mesh, fluid, time, bcs, output, petsc, post,
+               MappingProxyType(data))

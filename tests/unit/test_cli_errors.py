@@ -1,0 +1,53 @@
+"""Bad input: one clear line on stderr, exit status 2, no traceback, nothing written."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BASE = Path("runs/dfg_2d1.toml").read_text()
+
+
+def run_cli(tmp_path, text, *extra):
+    f = tmp_path / "case.toml"
+    f.write_text(text.replace('file = "meshes/dfg_2d1.msh"', f'file = "{tmp_path}/m.msh"'))
+    return subprocess.run([sys.executable, "-m", "valvepetsc", *extra, str(f)],
+                          capture_output=True, text=True, timeout=300, cwd=tmp_path)
+
+
+CASES = {
+    "unknown key": (BASE.replace("[fluid]\n", "[fluid]\nviscosity = 1\n"), "unknown key 'viscosity'"),
+    "unknown unit": (BASE.replace('eta = "1e-3 Pa s"', 'eta = "1e-3 poise"'), "unknown unit 'poise'"),
+    "negative viscosity": (BASE.replace('eta = "1e-3 Pa s"', 'eta = "-1e-3 Pa s"'), "eta: must be > 0"),
+    "zero dt": (BASE.replace("steady = true", 'steady = false\ndt = "0 s"\nt_end = "1 s"'), "dt: must be > 0"),
+    "negative dt": (BASE.replace("steady = true", 'steady = false\ndt = -1e-3\nt_end = 1'), "dt: must be > 0"),
+    "unknown boundary": (BASE.replace('boundary = "walls"', 'boundary = "wal"'), "unknown boundary 'wal'"),
+    "missing mesh": (re.sub(r"^build = .*$", "", BASE, flags=re.M), "mesh file not found"),
+    "output outside": (BASE + '\n[output]\ndir = "../elsewhere"\n', "output dir must be a relative path"),
+    "unknown profile": (BASE.replace('space = "parabolic"', 'space = "sin(x)"'), "unknown form 'sin(x)'"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_bad_input(tmp_path, case):
+    text, message = CASES[case]
+    p = run_cli(tmp_path, text, "run")
+    lines = p.stderr.strip().splitlines()
+    assert p.returncode == 2, p.stderr
+    assert len(lines) == 1 and message in lines[0], p.stderr
+    assert "Traceback" not in p.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_missing_run_file(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "valvepetsc", "run", str(tmp_path / "nope.toml")],
+                       capture_output=True, text=True)
+    assert p.returncode == 2 and "run file not found" in p.stderr
+
+
+def test_check_accepts_shipped_runs():
+    for f in sorted(Path("runs").glob("*.toml")):
+        p = subprocess.run([sys.executable, "-m", "valvepetsc", "check", str(f)], capture_output=True, text=True)
+        assert p.returncode == 0, (f, p.stderr)
