@@ -120,43 +120,31 @@ def _affine_local(coords, t, x, y):
 
 @njit(cache=True)
 def p2_map(coords, t, X, Y):
-    """Physical point and Jacobian of the P2 map of cell t at (X, Y)."""
+    """Physical point and Jacobian (dx/dX, dx/dY, dy/dX, dy/dY) of cell t's P2 map."""
     l0 = 1.0 - X - Y
-    n = np.empty(6)
-    dX = np.empty(6)
-    dY = np.empty(6)
-    n[0] = l0 * (2 * l0 - 1)
-    n[1] = X * (2 * X - 1)
-    n[2] = Y * (2 * Y - 1)
-    n[3] = 4 * l0 * X
-    n[4] = 4 * X * Y
-    n[5] = 4 * Y * l0
-    dX[0] = -(4 * l0 - 1)
-    dY[0] = -(4 * l0 - 1)
-    dX[1] = 4 * X - 1
-    dY[1] = 0.0
-    dX[2] = 0.0
-    dY[2] = 4 * Y - 1
-    dX[3] = 4 * (l0 - X)
-    dY[3] = -4 * X
-    dX[4] = 4 * Y
-    dY[4] = 4 * X
-    dX[5] = -4 * Y
-    dY[5] = 4 * (l0 - Y)
-    x = 0.0
-    y = 0.0
-    a = 0.0
-    b = 0.0
-    c = 0.0
-    d = 0.0
-    for k in range(6):
-        x += n[k] * coords[t, k, 0]
-        y += n[k] * coords[t, k, 1]
-        a += dX[k] * coords[t, k, 0]
-        b += dY[k] * coords[t, k, 0]
-        c += dX[k] * coords[t, k, 1]
-        d += dY[k] * coords[t, k, 1]
-    return x, y, a, b, c, d
+    n0 = l0 * (2 * l0 - 1)
+    n1 = X * (2 * X - 1)
+    n2 = Y * (2 * Y - 1)
+    n3 = 4 * l0 * X
+    n4 = 4 * X * Y
+    n5 = 4 * Y * l0
+    g0 = -(4 * l0 - 1)
+    a1 = 4 * X - 1
+    b2 = 4 * Y - 1
+    a3 = 4 * (l0 - X)
+    b3 = -4 * X
+    a4 = 4 * Y
+    b4 = 4 * X
+    a5 = -4 * Y
+    b5 = 4 * (l0 - Y)
+    c = coords[t]
+    x = n0 * c[0, 0] + n1 * c[1, 0] + n2 * c[2, 0] + n3 * c[3, 0] + n4 * c[4, 0] + n5 * c[5, 0]
+    y = n0 * c[0, 1] + n1 * c[1, 1] + n2 * c[2, 1] + n3 * c[3, 1] + n4 * c[4, 1] + n5 * c[5, 1]
+    a = g0 * c[0, 0] + a1 * c[1, 0] + a3 * c[3, 0] + a4 * c[4, 0] + a5 * c[5, 0]
+    b = g0 * c[0, 0] + b2 * c[2, 0] + b3 * c[3, 0] + b4 * c[4, 0] + b5 * c[5, 0]
+    cc = g0 * c[0, 1] + a1 * c[1, 1] + a3 * c[3, 1] + a4 * c[4, 1] + a5 * c[5, 1]
+    d = g0 * c[0, 1] + b2 * c[2, 1] + b3 * c[3, 1] + b4 * c[4, 1] + b5 * c[5, 1]
+    return x, y, a, b, cc, d
 
 
 @njit(cache=True)

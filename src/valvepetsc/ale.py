@@ -1,0 +1,234 @@
+"""Combined ALE and mapping between adapted meshes (§4.6, Fig. 5).
+
+Mesh A is the old adapted mesh M* (the velocity lives there), mesh B the auxiliary mesh
+(A with its γ^f nodes moved by u Δt, in increments alternating with Eq. 17 smoothing of
+the other vertices near γ^f; we smooth their displacement, so that nothing moves where
+γ^f does not), mesh C the new adapted mesh M**.  Every P2+ node of C is
+located in B (reference coordinates ξ in cell c), the old velocity is interpolated there
+with the P2+ basis of A's nodal values, and the same (c, ξ) mapped through A's geometry
+gives the position X_A the node came from.  The grid velocity is
+
+    u_grid = (x_C − X_A) / Δt,
+
+the velocity of the node moving from X_A at t^n to x_C at t^{n+1}; the momentum equation
+then convects with ``u − u_grid`` (Eq. 19), which vanishes for a mesh that moves with the
+fluid.  Nodes found in a cell of B that coincides with A (none of its nodes moved) get
+``X_A = x_C`` and so a grid velocity of exactly zero.
+
+Cells of B whose area dropped to (almost) zero or below are skipped (the paper allows
+them near walls in contact); a node in no cell takes the nearest candidate with clamped
+coordinates.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from valvepetsc.cutcell.adapt import AdaptedMesh
+from valvepetsc.cutcell.curve import CutCellError
+from valvepetsc.cutcell.intersect import vertex_kinds
+from valvepetsc.cutcell.locate import Locator, p2_map
+from valvepetsc.cutcell.smooth import SmoothingOptions, layers_from, vertex_graph
+
+AUX_SMOOTHING = SmoothingOptions(layers=3, iterations=2)
+
+
+@njit(cache=True)
+def _smooth_displacement(P0, D, T, tptr, tidx, nptr, nidx, movable, layer, weights, iterations):
+    """Eq. 17 applied to the displacement D of the movable vertices (in place).
+
+    Averaging displacements rather than positions leaves the mesh alone where nothing
+    moves; a move that would turn an incident triangle over is not made.
+    """
+    nv = P0.shape[0]
+    px = np.empty(3)
+    py = np.empty(3)
+    for _ in range(iterations):
+        for v in range(nv):
+            if not movable[v]:
+                continue
+            sw = 0.0
+            sx = 0.0
+            sy = 0.0
+            for q in range(nptr[v], nptr[v + 1]):
+                w = nidx[q]
+                wk = weights[min(layer[w], weights.shape[0] - 1)]
+                sw += wk
+                sx += wk * D[w, 0]
+                sy += wk * D[w, 1]
+            dx = sx / sw
+            dy = sy / sw
+            if dx == D[v, 0] and dy == D[v, 1]:
+                continue
+            ok = True
+            for q in range(tptr[v], tptr[v + 1]):
+                t = tidx[q]
+                for i in range(3):
+                    w = T[t, i]
+                    if w == v:
+                        px[i] = P0[w, 0] + dx
+                        py[i] = P0[w, 1] + dy
+                    else:
+                        px[i] = P0[w, 0] + D[w, 0]
+                        py[i] = P0[w, 1] + D[w, 1]
+                a2 = (px[1] - px[0]) * (py[2] - py[0]) - (px[2] - px[0]) * (py[1] - py[0])
+                if a2 <= 0.0:
+                    ok = False
+                    break
+            if ok:
+                D[v, 0] = dx
+                D[v, 1] = dy
+
+
+@njit(cache=True)
+def _p2plus(X, Y, phi):
+    l0 = 1.0 - X - Y
+    b = 27.0 * l0 * X * Y
+    phi[0] = l0 * (2 * l0 - 1) + b / 9.0
+    phi[1] = X * (2 * X - 1) + b / 9.0
+    phi[2] = Y * (2 * Y - 1) + b / 9.0
+    phi[3] = 4 * l0 * X - 4.0 * b / 9.0
+    phi[4] = 4 * X * Y - 4.0 * b / 9.0
+    phi[5] = 4 * Y * l0 - 4.0 * b / 9.0
+    phi[6] = b
+
+
+@njit(cache=True)
+def _interpolate(cell, loc, cnodes, u_old, old_coords, unchanged, x_new, dt):
+    n = cell.shape[0]
+    ncomp = u_old.shape[1]
+    u = np.zeros((n, ncomp))
+    ug = np.zeros((n, 2))
+    phi = np.empty(7)
+    for i in range(n):
+        c = cell[i]
+        if c < 0:
+            continue
+        X = loc[i, 0]
+        Y = loc[i, 1]
+        _p2plus(X, Y, phi)
+        for k in range(7):
+            nk = cnodes[c, k]
+            for d in range(ncomp):
+                u[i, d] += phi[k] * u_old[nk, d]
+        if not unchanged[c]:
+            xa, ya, _, _, _, _ = p2_map(old_coords, c, X, Y)
+            ug[i, 0] = (x_new[i, 0] - xa) / dt
+            ug[i, 1] = (x_new[i, 1] - ya) / dt
+    return u, ug
+
+
+def _wall_tangents(mesh):
+    """Unit tangent of the wall at each vertex (0 for interior vertices and corners)."""
+    cnt = np.bincount(mesh.tri_edges.ravel(), minlength=mesh.ne)
+    ebound = cnt == 1
+    kind = vertex_kinds(mesh.points, mesh.edges, ebound, mesh.edge_tags, mesh.nv)
+    tan = np.zeros((mesh.nv, 2))
+    be = np.flatnonzero(ebound)
+    d = mesh.points[mesh.edges[be, 1]] - mesh.points[mesh.edges[be, 0]]
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    tan[mesh.edges[be, 0]] = d
+    tan[mesh.edges[be, 1]] = d
+    return kind, tan
+
+
+def auxiliary_mesh(
+    old: AdaptedMesh,
+    displacement: np.ndarray,
+    increments: int = 4,
+    smoothing: SmoothingOptions | None = AUX_SMOOTHING,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices and midside nodes of mesh B: γ^f nodes of ``old`` moved by ``displacement``.
+
+    ``displacement`` is (n_p2plus, 2) (only γ^f entries are used).  On a wall a γ^f vertex
+    keeps only the tangential part of its move, at a corner none.  Returns
+    (points (nv, 2), midpoints (ne, 2)).
+    """
+    m = old.mesh
+    nv = m.nv
+    gnodes = old.gamma_f_nodes()
+    gv = gnodes[gnodes < nv]
+    ge = gnodes[gnodes >= nv] - nv
+    kind, tan = _wall_tangents(m)
+    dv = displacement[gv].copy()
+    wall = kind[gv] == 1
+    dv[wall] = np.sum(dv[wall] * tan[gv[wall]], axis=1)[:, None] * tan[gv[wall]]
+    dv[kind[gv] == 2] = 0.0
+    D = np.zeros((nv, 2))
+    if smoothing is not None and smoothing.layers > 0 and len(gv):
+        tptr, tidx, nptr, nidx = vertex_graph(m.triangles, m.edges, nv)
+        layer = layers_from(gv, nptr, nidx, nv, smoothing.layers)
+        movable = (layer >= 1) & (layer <= smoothing.layers) & (kind == 0)
+        w = smoothing.weight_array()
+    for i in range(1, increments + 1):
+        D[gv] = (i / increments) * dv
+        if smoothing is not None and smoothing.layers > 0 and len(gv):
+            _smooth_displacement(m.points, D, m.triangles, tptr, tidx, nptr, nidx, movable,
+                                 layer, w, smoothing.iterations)
+    P = m.points + D
+    dP = D
+    mid = m.midpoints + 0.5 * (dP[m.edges[:, 0]] + dP[m.edges[:, 1]])
+    mid[ge] = m.midpoints[ge] + displacement[nv + ge]
+    return P, mid
+
+
+def ale_map(
+    old: AdaptedMesh,
+    u_old: np.ndarray,
+    dt: float,
+    new: AdaptedMesh,
+    increments: int = 4,
+    smoothing: SmoothingOptions | None = AUX_SMOOTHING,
+    gamma_velocity: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Map the velocity from ``old`` (M*) to ``new`` (M**) and give the grid velocity (§4.6).
+
+    Parameters
+    ----------
+    old, new : adapted meshes of the two time levels (cut from the same base mesh).
+    u_old : (n_p2plus_old, ncomp) nodal P2+ values on ``old`` (velocity, or any field).
+    dt : the time step Δt > 0.
+    increments : γ^f moves in this many steps, each followed by smoothing.
+    smoothing : Eq. 17 smoothing of the auxiliary mesh (``None``: none).
+    gamma_velocity : (n_p2plus_old, 2) velocity that moves the γ^f nodes; default
+        ``u_old`` (no-slip: the fluid on γ^f moves with the solid).
+
+    Returns
+    -------
+    u_new : (n_p2plus_new, ncomp) the interpolated field on ``new``.
+    u_grid : (n_p2plus_new, 2) grid velocity (x_new − X_old)/Δt; the convective velocity
+        of Eq. 19 is ``u − u_grid``.
+    """
+    if not (dt > 0 and np.isfinite(dt)):
+        raise CutCellError(f"dt must be positive, got {dt!r}")
+    mo = old.mesh
+    u_old = np.ascontiguousarray(u_old, dtype=np.float64)
+    if u_old.ndim == 1:
+        u_old = u_old[:, None]
+    if len(u_old) != mo.n_p2plus:
+        raise CutCellError(f"u_old has {len(u_old)} rows, old mesh has {mo.n_p2plus} P2+ nodes")
+    vel = u_old if gamma_velocity is None else np.asarray(gamma_velocity, dtype=np.float64)
+    if vel.shape != (mo.n_p2plus, 2):
+        raise CutCellError(f"gamma velocity must have shape ({mo.n_p2plus}, 2), got {vel.shape}")
+    P_aux, mid_aux = auxiliary_mesh(old, vel * dt, increments, smoothing)
+    old_coords = np.ascontiguousarray(mo.cell_coords())
+    aux_coords = np.concatenate([P_aux[mo.triangles], mid_aux[mo.tri_edges]], axis=1)
+    unchanged = np.all(aux_coords == old_coords, axis=(1, 2))
+    p = aux_coords
+    a2 = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (p[:, 2, 0] - p[:, 0, 0]) * (
+        p[:, 1, 1] - p[:, 0, 1]
+    )
+    q = old_coords
+    a2_old = (q[:, 1, 0] - q[:, 0, 0]) * (q[:, 2, 1] - q[:, 0, 1]) - (q[:, 2, 0] - q[:, 0, 0]) * (
+        q[:, 1, 1] - q[:, 0, 1]
+    )
+    active = a2 > 1e-10 * a2_old
+    loc = Locator(aux_coords, active)
+    x_new = np.ascontiguousarray(new.mesh.node_coords())
+    cell, xi, found = loc.locate(x_new, tol=1e-10, prefer=unchanged)
+    if np.any(cell < 0):
+        raise CutCellError(f"{int(np.sum(cell < 0))} nodes of the new mesh lie outside the old one")
+    u_new, u_grid = _interpolate(cell, xi, mo.cell_nodes(), u_old, old_coords, unchanged,
+                                 x_new, float(dt))
+    return u_new, u_grid
