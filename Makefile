@@ -67,3 +67,7 @@ bench: install              ## where the time goes: assemble / factorise / solve
 .PHONY: meshes
 meshes: $(VENV)/.pip-done  ## base fluid meshes (gmsh) → meshes/*.msh
 	$(PY) -m valvepetsc.geometry meshes dfg slab mitral_coarse mitral_coarse+ mitral_fine
+
+.PHONY: solid-demo
+solid-demo: install         ## standalone solid + rigid contact (leaflet tip onto the axis and back) → out/solid_demo/solid.xdmf
+	$(PY) -m valvepetsc.solid runs/solid_demo.toml $(ARGS)

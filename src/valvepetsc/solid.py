@@ -19,6 +19,7 @@ the displacement increment of a step) used by the tests and ``make solid-demo``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Callable, Mapping, NamedTuple, Sequence
 
 import numpy as np
@@ -349,8 +350,9 @@ class SolidState(NamedTuple):
     p: np.ndarray  # (nc, 3) pressure coefficients
     lam: tuple  # per contact surface: (m,) multipliers
     delta: tuple  # per contact surface: (m,) gaps
-    its: int
-    history: np.ndarray  # SNES residual norms
+    its: int  # Newton iterations (all solves of this step, bisections included)
+    history: np.ndarray  # SNES residual norms of the last solve
+    cuts: int = 0  # bisections of the load increment
 
 
 def dirichlet_rows(mesh: SolidMesh, layout, bcs: Sequence[Displacement], xn: np.ndarray,
@@ -415,49 +417,225 @@ def layout_for(problem: SolidProblem, comm=None):
     return Layout(sizes, comm or MPI.COMM_WORLD)
 
 
+#: Options added when a load step fails.  With plain (``basic``) Newton the primal–dual
+#: active-set switch of Eq. 15 can cycle for a beam pressed onto a wall (the stiffness is no
+#: M-matrix; measured: a period-4 cycle at first touch); the ``l2`` line search (secant
+#: minimisation of ‖F‖² along the Newton direction) breaks the cycle.  It is not the
+#: default because it damps the good full steps of thin-beam bending (about 10 instead of 3
+#: iterations per step, measured).
+CONTACT_FALLBACK = MappingProxyType({"snes_linesearch_type": "l2", "snes_max_it": 50})
+
+
 def quasi_static(problem: SolidProblem, factors: Sequence[float],
                  options: Mapping[str, object] | None = None, prefix: str = "solid_",
-                 monitor: Callable[[SolidState], None] | None = None) -> list[SolidState]:
+                 monitor: Callable[[SolidState], None] | None = None,
+                 max_cuts: int = 4,
+                 fallback: Mapping[str, object] | None = CONTACT_FALLBACK) -> list[SolidState]:
     """Solve the quasi-static problem for a sequence of load factors (load stepping).
 
     Each step is one Newton solve (PETSc SNES, MUMPS LU by default; options under
     ``prefix``, e.g. ``-solid_snes_monitor``) for u_s (Δt = 1: the displacement
     increment), p_s and λ^c, started from u_s = 0 and the previous p_s, λ^c.  The contact
-    active set is re-evaluated at every Newton iteration (Eq. 15).  Collective.
+    active set is re-evaluated at every Newton iteration (Eq. 15).  A step whose Newton
+    solve fails is retried once with the ``fallback`` options added (default
+    :data:`CONTACT_FALLBACK`), then bisected (at most ``max_cuts`` times in a row).
+    Collective.
+
+    Returns
+    -------
+    One :class:`SolidState` per requested factor (``its``: Newton iterations of the
+    solves that reached it, ``history``: residual norms of the last one, ``cuts``: number
+    of bisections).
 
     Raises
     ------
     valvepetsc.newton.NewtonFailure
-        If a step does not converge.
+        If a step does not converge after ``max_cuts`` bisections.
     """
     from valvepetsc.assembly import Assembler, Dirichlet
-    from valvepetsc.newton import solve
+    from valvepetsc.newton import NewtonFailure, solve
 
     mesh = problem.mesh
     layout = layout_for(problem)
     diam = float(np.linalg.norm(mesh.X.max(axis=0) - mesh.X.min(axis=0)))
-    # residuals are forces (G × length): an absolute floor far below any load of interest
-    options = {"snes_atol": 1e-13 * problem.G * diam, **(options or {})}
-    us, ps, lc = (layout.field_slice(f) for f in ("us", "ps", "lc"))
+    # residuals are forces (G × length): an absolute floor far below any load of interest;
+    # the contact rows (c δ) may exceed the first residual by far: no divergence test
+    options = {"snes_atol": 1e-13 * problem.G * diam, "snes_divergence_tolerance": -1,
+               **(options or {})}
+    us, ps = layout.field_slice("us"), layout.field_slice("ps")
     xn = mesh.X.copy()
     state = np.zeros(layout.size)
+    f_now = 0.0
     out = []
-    for factor in factors:
+
+    def step(factor):
         terms = build_terms(problem, layout, xn, factor)
         bc = Dirichlet(*dirichlet_rows(mesh, layout, problem.bcs, xn, 1.0, factor))
         x0 = state.copy()
         x0[us] = 0.0
         x0[bc.dofs] = bc.values
-        res = solve(Assembler(layout, terms, bc), x0, options, prefix)
-        state = res.x
-        xn = xn + state[us].reshape(-1, 2)
+        assembler = Assembler(layout, terms, bc)
+        try:
+            return terms, solve(assembler, x0, options, prefix), 0
+        except NewtonFailure as err:
+            if not fallback:
+                raise
+            its0 = err.its
+        try:
+            return terms, solve(assembler, x0, {**options, **fallback}, prefix), its0
+        except NewtonFailure as err:
+            err.its += its0
+            raise
+
+    for target in factors:
+        pending, its, cuts = [float(target)], 0, 0
+        while pending:
+            try:
+                terms, res, failed_its = step(pending[-1])
+            except NewtonFailure as err:
+                its += err.its
+                if len(pending) > max_cuts:
+                    raise
+                pending.append(0.5 * (f_now + pending[-1]))
+                cuts += 1
+                continue
+            its += res.its + failed_its
+            f_now = pending.pop()
+            state = res.x
+            xn = xn + state[us].reshape(-1, 2)
         cts = [t for t in terms if isinstance(t, ContactTerm)]
         lam = tuple(t.multipliers(state).copy() for t in cts)
         dl = tuple(t.body.project(t.xn[t.nodes] + state[us].reshape(-1, 2)[t.nodes]).delta
                    for t in cts)
-        st = SolidState(float(factor), xn.copy(), state[ps].reshape(-1, 3).copy(), lam, dl,
-                        res.its, res.history)
+        st = SolidState(float(target), xn.copy(), state[ps].reshape(-1, 3).copy(), lam, dl,
+                        its, res.history, cuts)
         out.append(st)
         if monitor is not None:
             monitor(st)
     return out
+
+
+# --------------------------------------------------------------------------- demo / output
+
+
+def write_states(path, mesh: SolidMesh, G: float, states: Sequence[SolidState],
+                 contact_nodes: Sequence[np.ndarray] = (), rank: int = 0) -> None:
+    """XDMF + HDF5 series of load steps on the Quadrilateral_9 mesh (time = load factor).
+
+    Point fields: displacement x − X; cell fields: pressure p (cell-centre value), the
+    Cauchy stress σ_xx, σ_yy, σ_xy and the von Mises stress (averaged over the cell's
+    Gauss points, Eq. 6).  Contact multipliers go to a ``lambda_c`` point field (zero off
+    γ^c); ``contact_nodes`` are the γ^c nodes of each surface (``ContactTerm.nodes``).
+    Rank 0 writes (:class:`valvepetsc.io.XDMFSeries`).
+    """
+    from valvepetsc.io import XDMFSeries
+
+    series = XDMFSeries(path, rank)
+    _, dV, _ = reference_tables(mesh)
+    for st in states:
+        sig = cauchy_stress(mesh, G, st.x, st.p)
+        avg = np.einsum("cqij,cq->cij", sig, dV) / dV.sum(axis=1)[:, None, None]
+        sxx, syy, sxy = avg[:, 0, 0], avg[:, 1, 1], avg[:, 0, 1]
+        vm = np.sqrt(sxx**2 - sxx * syy + syy**2 + 3 * sxy**2)  # in-plane part
+        lam = np.zeros(mesh.nn)
+        for nodes, lm in zip(contact_nodes, st.lam):
+            lam[nodes] = lm
+        series.write(st.factor if np.isfinite(st.factor) else 0.0, st.x, mesh.quads,
+                     {"displacement": st.x - mesh.X, "lambda_c": lam},
+                     {"pressure": st.p[:, 0], "sigma_xx": sxx, "sigma_yy": syy,
+                      "sigma_xy": sxy, "von_mises": vm})
+
+
+def _body(spec: Mapping) -> object:
+    from valvepetsc.contact import Circle, HalfPlane, Line
+
+    kind = spec.get("type")
+    if kind == "line":
+        return Line(spec["p0"], spec["p1"], spec.get("side", "left"))
+    if kind == "half_plane":
+        return HalfPlane(spec["point"], spec["normal"])
+    if kind == "circle":
+        return Circle(spec["centre"], spec["radius"], bool(spec.get("inside", False)))
+    raise SolidError(f"unknown rigid body type '{kind}' (line, half_plane, circle)")
+
+
+def problem_from_toml(cfg: Mapping) -> tuple[SolidProblem, list[float]]:
+    """A :class:`SolidProblem` and its load factors from a ``runs/solid_*.toml`` table.
+
+    Tables: ``[mesh]`` p0, p1, thickness, n_along, n_across, side; ``[material]`` G;
+    ``[[clamp]]`` parts, components; ``[[pressure]]`` part, value; ``[[traction]]`` part,
+    value; ``[[contact]]`` parts, body (type line/half_plane/circle …), c;
+    ``[steps]`` up, down (load factors 1/up … 1, then down steps back to 0).
+    """
+    from valvepetsc.solidmesh import strip
+
+    m = cfg["mesh"]
+    mesh = strip(m["p0"], m["p1"], m["thickness"], m["n_along"], m["n_across"],
+                 m.get("side", "left"))
+    G = float(cfg["material"]["G"])
+    bcs = tuple(Displacement(tuple(c["parts"]), (0.0, 0.0), tuple(c.get("components", (0, 1))))
+                for c in cfg.get("clamp", ()))
+    loads = tuple([Pressure(p["part"], float(p["value"])) for p in cfg.get("pressure", ())]
+                  + [Traction(t["part"], tuple(t["value"])) for t in cfg.get("traction", ())])
+    contacts = tuple(RigidContact(tuple(c["parts"]), _body(c["body"]), c.get("c"))
+                     for c in cfg.get("contact", ()))
+    st = cfg.get("steps", {})
+    up, down = int(st.get("up", 10)), int(st.get("down", 0))
+    factors = list(np.linspace(0.0, 1.0, up + 1)[1:])
+    if down:
+        factors += list(np.linspace(1.0, 0.0, down + 1)[1:])
+    return SolidProblem(mesh, G, bcs, loads, contacts), factors
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m valvepetsc.solid runs/solid_demo.toml [-solid_snes_monitor ...]``."""
+    import sys
+    import time
+    import tomllib
+    from pathlib import Path
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or not argv[0].endswith(".toml"):
+        print("usage: python -m valvepetsc.solid RUN.toml [PETSc options]", file=sys.stderr)
+        return 2
+    import petsc4py
+
+    petsc4py.init([sys.argv[0], *argv[1:]])
+    run = Path(argv[0])
+    try:
+        cfg = tomllib.loads(run.read_text())
+        problem, factors = problem_from_toml(cfg)
+    except (OSError, KeyError, ValueError) as err:  # MeshError, SolidError are ValueErrors
+        print(f"error: {run}: {err}", file=sys.stderr)
+        return 2
+    out = Path(cfg.get("output", {}).get("dir", f"out/{run.stem}"))
+    rank = problem_rank()
+    t0 = time.perf_counter()
+    cnodes = [problem.mesh.boundary_nodes(c.parts) for c in problem.contacts]
+
+    def report(st):
+        if rank == 0:
+            act = [int(np.sum(l - (problem.G if c.c is None else c.c) * d >= 0))
+                   for l, d, c in zip(st.lam, st.delta, problem.contacts)]
+            dmin = min((float(d.min()) for d in st.delta), default=float("nan"))
+            print(f"factor {st.factor:5.3f}: {st.its:3d} Newton its (cuts {st.cuts}), "
+                  f"active {act}, min gap {dmin:+.3e}, residuals "
+                  + " ".join(f"{r:.1e}" for r in st.history), flush=True)
+
+    states = quasi_static(problem, factors, cfg.get("petsc", {}), monitor=report)
+    write_states(out / "solid.xdmf", problem.mesh, problem.G, states, cnodes, rank)
+    if rank == 0:
+        print(f"{len(states)} load steps in {time.perf_counter() - t0:.2f} s; "
+              f"wrote {out / 'solid.xdmf'}")
+    return 0
+
+
+def problem_rank() -> int:
+    """MPI rank of this process (0 without MPI)."""
+    from mpi4py import MPI
+
+    return MPI.COMM_WORLD.rank
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
