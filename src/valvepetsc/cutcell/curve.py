@@ -198,6 +198,10 @@ def _polyline_self_intersects(S, closed, nsub):
             if closed and i == 0 and j == n - 1:
                 continue
             cx, cy, dx, dy = pts[j, 0], pts[j, 1], pts[j + 1, 0], pts[j + 1, 1]
+            # touching at sample points (crossings through nodes, up to roundoff)
+            lab = abs(bx - ax) + abs(by - ay)
+            if abs(cx - ax) + abs(cy - ay) <= 1e-9 * lab:
+                return True
             if max(ax, bx) < min(cx, dx) or max(cx, dx) < min(ax, bx):
                 continue
             if max(ay, by) < min(cy, dy) or max(cy, dy) < min(ay, by):
@@ -207,9 +211,6 @@ def _polyline_self_intersects(S, closed, nsub):
             d3 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
             d4 = (dx - cx) * (by - cy) - (dy - cy) * (bx - cx)
             if d1 * d2 <= 0.0 and d3 * d4 <= 0.0:
-                if d1 == 0.0 and d2 == 0.0:
-                    # collinear chords: overlap along the line
-                    return True
                 return True
     return False
 

@@ -49,6 +49,7 @@ def edge_cuts(P, E, S, sbox, on_seg, on_s):
     sg = np.full(ne, -1, dtype=np.int64)
     ss = np.zeros(ne)
     best = np.full(ne, 1e300)
+    along = np.zeros(ne, dtype=np.bool_)
     for g in range(M):
         x0, y0, x1, y1 = sbox[g, 0], sbox[g, 1], sbox[g, 2], sbox[g, 3]
         for e in range(ne):
@@ -63,6 +64,7 @@ def edge_cuts(P, E, S, sbox, on_seg, on_s):
             n, r0, r1 = _line_roots(S, g, ax, ay, -dy, dx)
             if n == -1:
                 # the segment lies on the edge's line: ends of either inside the other
+                along[e] = True
                 L = np.sqrt(L2)
                 for v in (a, b):
                     s, px, py, d2 = _closest_on_segment(S, g, P[v, 0], P[v, 1])
@@ -102,9 +104,9 @@ def edge_cuts(P, E, S, sbox, on_seg, on_s):
                     tt[e] = t
                     sg[e] = g
                     ss[e] = s
-    # an edge whose end became a vertex hit later in the loop: drop a cut at that end
+    # an edge running along γ^s between two of its points is not cut (it is γ^f)
     for e in range(ne):
-        if cut[e] and ((tt[e] <= T_TOL and on_seg[E[e, 0]] >= 0) or (tt[e] >= 1 - T_TOL and on_seg[E[e, 1]] >= 0)):
+        if cut[e] and along[e] and on_seg[E[e, 0]] >= 0 and on_seg[E[e, 1]] >= 0:
             cut[e] = False
     return cut, tt, sg, ss
 

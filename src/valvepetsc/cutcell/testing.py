@@ -1,0 +1,57 @@
+"""Small meshes and curves for tests and benchmarks of the adapter (no gmsh)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from valvepetsc.cutcell.curve import Curve
+from valvepetsc.mesh import TriMesh, from_triangles
+
+
+def rect_mesh(nx: int = 16, ny: int = 16, lx: float = 1.0, ly: float = 1.0,
+              jitter: float = 0.0, seed: int = 0) -> TriMesh:
+    """Structured triangulation of [0, lx] × [0, ly] with alternating diagonals.
+
+    Interior vertices are moved by up to ``jitter`` cell sizes (seeded).  Boundary parts
+    ``bottom``, ``right``, ``top``, ``left``.
+    """
+    x, y = np.meshgrid(np.linspace(0, lx, nx + 1), np.linspace(0, ly, ny + 1), indexing="ij")
+    P = np.column_stack([x.ravel(), y.ravel()])
+    inner = (P[:, 0] > 0) & (P[:, 0] < lx) & (P[:, 1] > 0) & (P[:, 1] < ly)
+    rng = np.random.default_rng(seed)
+    P[inner] += jitter * rng.uniform(-1, 1, (int(inner.sum()), 2)) * [lx / nx, ly / ny]
+
+    def idx(i, j):
+        return i * (ny + 1) + j
+
+    tri = []
+    for i in range(nx):
+        for j in range(ny):
+            a, b, c, d = idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)
+            tri += [(a, b, c), (a, c, d)] if (i + j) % 2 else [(a, b, d), (b, c, d)]
+    bnd = {
+        "bottom": [(idx(i, 0), idx(i + 1, 0)) for i in range(nx)],
+        "top": [(idx(i, ny), idx(i + 1, ny)) for i in range(nx)],
+        "left": [(idx(0, j), idx(0, j + 1)) for j in range(ny)],
+        "right": [(idx(nx, j), idx(nx, j + 1)) for j in range(ny)],
+    }
+    return from_triangles(P, np.array(tri), bnd, tag_ids={"bottom": 1, "right": 2, "top": 3, "left": 4})
+
+
+def open_curve(a, b, amp: float, waves: int, n_seg: int) -> Curve:
+    """Wave ``amp sin(π waves u)`` across the chord a → b, nodes at the Lagrange places."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    u = np.linspace(0.0, 1.0, 2 * n_seg + 1)[:, None]
+    d = b - a
+    n = np.array([-d[1], d[0]]) / np.linalg.norm(d)
+    return Curve(a + u * d + amp * np.sin(np.pi * waves * u) * n, closed=False)
+
+
+def closed_curve(centre, radius: float, delta: float, waves: int, phase: float,
+                 n_seg: int, aspect: float = 1.0) -> Curve:
+    """Star-shaped loop r(θ) = radius (1 + delta cos(waves θ + phase))."""
+    th = np.linspace(0.0, 2 * np.pi, 2 * n_seg + 1)
+    r = radius * (1 + delta * np.cos(waves * th + phase))
+    nodes = np.column_stack([centre[0] + r * np.cos(th), centre[1] + aspect * r * np.sin(th)])
+    nodes[-1] = nodes[0]
+    return Curve(nodes, closed=True)

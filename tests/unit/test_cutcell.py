@@ -1,0 +1,296 @@
+"""Cut-cell adapter (§4.1.1–4.1.3, §4.2): invariants, Fig. 4, the §5.1 counts, bad input."""
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from valvepetsc.cutcell import Curve, CutCellError, SmoothingOptions, adapt
+from valvepetsc.cutcell.intersect import NODE, NODE_LOCKED, NODE_SHAPE, NODE_WALL
+from valvepetsc.cutcell.testing import closed_curve, open_curve, rect_mesh
+
+# every adapted triangle keeps at least this fraction of its base (parent) triangle's
+# area; the ε̂ shifts are limited to 10 % (min_area_ratio), new nodes lie at ε ≥ ε̂ or
+# next to a vertex already on γ^s, which gives thinner children only for curves that
+# graze a vertex
+AREA_FLOOR = 1e-6
+
+BASE = rect_mesh(16, 16, jitter=0.25, seed=3)
+H = 1.0 / 16
+
+
+def maxabs(x):
+    x = np.asarray(x)
+    return float(np.abs(x).max()) if x.size else 0.0
+
+
+def areas(mesh):
+    p = mesh.points[mesh.triangles]
+    d1, d2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    return 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
+
+
+def min_angle(mesh):
+    p = mesh.points[mesh.triangles]
+    ang = []
+    for i in range(3):
+        u = p[:, (i + 1) % 3] - p[:, i]
+        v = p[:, (i + 2) % 3] - p[:, i]
+        c = np.sum(u * v, 1) / np.linalg.norm(u, axis=1) / np.linalg.norm(v, axis=1)
+        ang.append(np.degrees(np.arccos(np.clip(c, -1, 1))))
+    return float(np.min(ang))
+
+
+def check_invariants(base, am, eps_hat, smoothed):
+    m = am.mesh
+    # conforming: every edge in one (boundary) or two triangles; boundary = tagged
+    cnt = np.bincount(m.tri_edges.ravel(), minlength=m.ne)
+    assert set(np.unique(cnt)) <= {1, 2}
+    assert np.all((cnt == 1) == (m.edge_tags > 0))
+    assert m.nv - m.ne + m.nt == base.nv - base.ne + base.nt  # Euler characteristic
+    # boundary parts keep their tags and lengths
+    for name, tid in base.tag_names.items():
+        lb = np.linalg.norm(np.diff(base.points[base.edges[base.edge_tags == tid]], axis=1), axis=2).sum()
+        la = np.linalg.norm(np.diff(m.points[m.edges[m.edge_tags == tid]], axis=1), axis=2).sum()
+        assert la == pytest.approx(lb, rel=1e-12), name
+    # area: preserved, positive above the floor
+    a, a0 = areas(m), areas(base)
+    assert a.sum() == pytest.approx(a0.sum(), rel=1e-12)
+    assert np.all(a >= AREA_FLOOR * a0[am.parent])
+    # counts: a triangle with c cut edges becomes c + 1
+    ncut = np.zeros(base.ne, int)
+    ncut[am.cut_edges] = 1
+    per_tri = ncut[base.tri_edges].sum(axis=1)
+    assert np.array_equal(np.diff(am.child_ptr), per_tri + 1)
+    assert m.nt == base.nt + per_tri.sum()
+    assert m.nv == base.nv + len(am.cut_edges)
+    assert np.array_equal(am.parent, np.repeat(np.arange(base.nt), per_tri + 1))
+    # ε̂ rule for every cut edge; no vertex moved twice
+    assert len(np.unique(am.shift_vertices)) == len(am.shift_vertices)
+    E = base.edges
+    for e, v, eps in zip(am.shift_edges, am.shift_vertices, am.shift_eps):
+        assert (v == E[e, 0] and eps < eps_hat) or (v == E[e, 1] and eps > 1 - eps_hat)
+    for e, eps, act in zip(am.cut_edges, am.cut_eps, am.cut_action):
+        if act == NODE:
+            assert eps_hat <= eps <= 1 - eps_hat
+        else:
+            assert eps < eps_hat or eps > 1 - eps_hat
+            near = E[e, 0] if eps < eps_hat else E[e, 1]
+            if act == NODE_LOCKED:
+                assert am.vertex_segment[near] >= 0
+            elif act == NODE_WALL:
+                assert np.any(base.edges[base.edge_tags > 0] == near)
+            else:
+                assert act == NODE_SHAPE
+    if not smoothed:
+        moved = np.flatnonzero(np.any(m.points[: base.nv] != base.points, axis=1))
+        hits = np.flatnonzero(am.vertex_segment[: base.nv] >= 0)
+        assert set(moved) <= set(am.shift_vertices) | set(hits)
+        dist = np.linalg.norm(m.points[: base.nv][moved] - base.points[moved], axis=1)
+        assert np.all(dist <= 0.5 * H * 2)
+    # γ^f: on γ^s, one ordered chain per curve, midside nodes on γ^s along the normal
+    assert am.n_chain_breaks == 0
+    for ci, c in enumerate(am.curves):
+        v, e = am.gamma_f_vertices[ci], am.gamma_f_edges[ci]
+        x = c.evaluate(am.gamma_f_segment[ci], am.gamma_f_s[ci])
+        assert maxabs(m.points[v] - x) <= 1e-12
+        tau = am.gamma_f_segment[ci] + am.gamma_f_s[ci]
+        assert np.all(np.diff(tau) > 0)
+        assert len(e) == (len(v) if c.closed else max(len(v) - 1, 0))
+        assert np.all(e >= 0)
+        w = np.roll(v, -1)[: len(e)]
+        assert np.array_equal(np.sort(m.edges[e], axis=1), np.sort(np.column_stack([v[: len(e)], w]), axis=1))
+        xm = c.evaluate(am.gamma_f_mid_segment[ci], am.gamma_f_mid_s[ci])
+        assert maxabs(m.midpoints[e] - xm) <= 1e-12
+        chord = m.points[w] - m.points[v[: len(e)]]
+        off = m.midpoints[e] - 0.5 * (m.points[w] + m.points[v[: len(e)]])
+        assert maxabs(np.sum(chord * off, 1)) <= 1e-9 * H * H
+    assert am.n_coupling_edges == sum(len(e) for e in am.gamma_f_edges)
+
+
+open_curves = st.builds(
+    lambda ax, ay, ang, length, amp, waves, nseg: open_curve(
+        (ax, ay), (ax + length * np.cos(ang), ay + length * np.sin(ang)), amp * length, waves, nseg
+    ),
+    st.floats(0.25, 0.75), st.floats(0.25, 0.75), st.floats(0, 2 * np.pi),
+    st.floats(0.05, 0.6), st.floats(-0.15, 0.15), st.integers(1, 2), st.integers(3, 30),
+).filter(lambda c: np.all((c.nodes > 0.05) & (c.nodes < 0.95)))
+
+closed_curves = st.builds(
+    lambda cx, cy, r, d, w, ph, n, asp: closed_curve((cx, cy), r, d, w, ph, n, asp),
+    st.floats(0.4, 0.6), st.floats(0.4, 0.6), st.floats(0.08, 0.3), st.floats(0, 0.2),
+    st.integers(2, 4), st.floats(0, 2 * np.pi), st.integers(8, 40), st.floats(0.6, 1.0),
+)
+
+FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+
+
+@FAST
+@given(open_curves, st.floats(0.05, 0.5))
+def test_open_curves_invariants(curve, eps_hat):
+    am = adapt(BASE, curve, eps_hat, smoothing=None)
+    check_invariants(BASE, am, eps_hat, smoothed=False)
+    # γ^s ends inside the domain: both ends either γ^f vertices or reported as free
+    assert len(am.free_ends) <= 2
+    for fe in am.free_ends:
+        t = am.mesh.points[am.mesh.triangles[fe.triangle]]
+        assert fe.triangle >= 0 and np.linalg.norm(t.mean(0) - fe.point) < 2 * H
+
+
+@FAST
+@given(closed_curves, st.floats(0.05, 0.5))
+def test_closed_curves_invariants(curve, eps_hat):
+    am = adapt(BASE, curve, eps_hat, smoothing=None)
+    check_invariants(BASE, am, eps_hat, smoothed=False)
+    assert am.free_ends == ()
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.one_of(open_curves, closed_curves), st.floats(0.1, 0.5))
+def test_invariants_with_smoothing(curve, eps_hat):
+    check_invariants(BASE, adapt(BASE, curve, eps_hat), eps_hat, smoothed=True)
+
+
+def test_deterministic():
+    c = closed_curve((0.5, 0.5), 0.27, 0.1, 3, 0.3, 24)
+    a, b = adapt(BASE, c, 0.2), adapt(BASE, c, 0.2)
+    assert np.array_equal(a.mesh.points, b.mesh.points)
+    assert np.array_equal(a.mesh.triangles, b.mesh.triangles)
+    assert np.array_equal(a.mesh.midpoints, b.mesh.midpoints)
+    assert np.array_equal(a.gamma_f_edges[0], b.gamma_f_edges[0])
+
+
+def test_fig4_small_eps_hat_makes_more_elements():
+    """Fig. 4: ε̂ = 0.2 adds more triangles than ε̂ = 0.5, which gives better shapes."""
+    c = open_curve((0.1, 0.3), (0.9, 0.6), 0.08, 1, 20)
+    a2, a5 = adapt(BASE, c, 0.2, smoothing=None), adapt(BASE, c, 0.5, smoothing=None)
+    print(f"Fig. 4: base {BASE.nt}, ε̂=0.2 → {a2.n_triangles} (min angle {min_angle(a2.mesh):.1f}°), "
+          f"ε̂=0.5 → {a5.n_triangles} (min angle {min_angle(a5.mesh):.1f}°)")
+    assert a2.n_triangles > a5.n_triangles > BASE.nt - 1
+    assert min_angle(a5.mesh) > min_angle(a2.mesh)
+
+
+def test_curve_through_a_vertex_exactly():
+    v = np.flatnonzero(np.all(np.abs(BASE.points - 0.5) < 0.6 * H, axis=1))[0]
+    x = BASE.points[v]
+    c = Curve.from_polyline([x - [0.3, 0.1], x, x + [0.3, 0.12]])
+    am = adapt(BASE, c, 0.2, smoothing=None)
+    assert v in am.gamma_f_vertices[0] and v not in am.shift_vertices
+    assert np.array_equal(am.mesh.points[v], x)
+    check_invariants(BASE, am, 0.2, smoothed=False)
+
+
+def test_two_intersections_on_one_edge():
+    """A small loop crosses an edge twice: one intersection is taken, the mesh stays valid."""
+    e = np.flatnonzero(BASE.edge_tags == 0)[200]
+    a, b = BASE.points[BASE.edges[e]]
+    L = np.linalg.norm(b - a)
+    c = closed_curve(0.5 * (a + b), 0.3 * L, 0.0, 2, 0.0, 8)
+    am = adapt(BASE, c, 0.2, smoothing=None)
+    m = am.mesh
+    cnt = np.bincount(m.tri_edges.ravel(), minlength=m.ne)
+    assert set(np.unique(cnt)) <= {1, 2}
+    assert areas(m).sum() == pytest.approx(areas(BASE).sum(), rel=1e-12)
+    assert np.all(areas(m) > 0)
+
+
+def test_contact_tip_on_wall_slides_along_it():
+    """γ^s ending on the bottom wall (contact): the wall vertex moves along the wall only."""
+    base = rect_mesh(16, 8, lx=1.0, ly=0.5)
+    for x_tip in np.linspace(0.41, 0.47, 7):
+        c = Curve.from_polyline(np.linspace([0.5, 0.5], [x_tip, 0.0], 11))
+        am = adapt(base, c, 0.2, smoothing=None)
+        check_invariants(base, am, 0.2, smoothed=False)
+        m = am.mesh
+        last = am.gamma_f_vertices[0][-1]
+        assert np.allclose(m.points[last], [x_tip, 0.0], atol=1e-14, rtol=0)
+        assert m.points[last, 1] == 0.0
+        bottom = m.edges[m.edge_tags == m.tag("bottom")]
+        assert np.all(m.points[bottom.ravel(), 1] == 0.0)
+        assert am.free_ends == ()
+
+
+def test_curve_along_a_wall_uses_wall_edges():
+    """γ^s running along the bottom wall: the wall edges under it become γ^f."""
+    base = rect_mesh(16, 8, lx=1.0, ly=0.5)
+    c = Curve.from_polyline([[0.8, 0.3], [0.6, 0.0], [0.2, 0.0], [0.1, 0.2]])
+    am = adapt(base, c, 0.2, smoothing=None)
+    check_invariants(base, am, 0.2, smoothed=False)
+    m = am.mesh
+    e = am.gamma_f_edges[0]
+    on_wall = m.edge_tags[e] == m.tag("bottom")
+    assert on_wall.sum() >= int(0.4 * 16) - 1
+
+
+def test_slab_counts_5_1():
+    """§5.1 base mesh, straight leaflet, ε̂ = 0.2: 3424–3472 triangles, 26–40 coupling edges."""
+    pytest.importorskip("gmsh")
+    from valvepetsc.cutcell.figure import leaflet_curve, slab_base
+
+    base = slab_base()
+    am = adapt(base, leaflet_curve(), 0.2)
+    print(f"§5.1: base {base.nt}, adapted {am.n_triangles}, coupling {am.n_coupling_edges}, "
+          f"min angle {min_angle(am.mesh):.1f}°")
+    assert 3424 <= am.n_triangles <= 3472
+    assert 26 <= am.n_coupling_edges <= 40
+    check_invariants(base, am, 0.2, smoothed=True)
+    assert len(am.free_ends) == 1 and not am.free_ends[0].at_start
+
+
+@pytest.mark.parametrize("eps_hat", [0.0, -0.1, 0.51, 1.0, float("nan")])
+def test_bad_eps_hat(eps_hat):
+    c = open_curve((0.2, 0.2), (0.8, 0.7), 0.0, 1, 4)
+    with pytest.raises(CutCellError, match="eps_hat"):
+        adapt(BASE, c, eps_hat)
+
+
+def test_curve_leaving_the_domain():
+    c = open_curve((0.5, 0.5), (1.2, 0.6), 0.0, 1, 6)
+    with pytest.raises(CutCellError, match="leaves the fluid domain"):
+        adapt(BASE, c, 0.2)
+    assert issubclass(CutCellError, ValueError)
+
+
+def test_self_intersecting_curve():
+    th = np.linspace(0, 2 * np.pi, 41)
+    nodes = np.column_stack([0.5 + 0.3 * np.sin(th), 0.5 + 0.2 * np.sin(2 * th)])  # figure eight
+    nodes[-1] = nodes[0]
+    with pytest.raises(CutCellError, match="intersects itself"):
+        adapt(BASE, Curve(nodes, closed=True), 0.2)
+
+
+def test_bad_curve_arrays():
+    with pytest.raises(CutCellError):
+        Curve(np.zeros((4, 2)))
+    with pytest.raises(CutCellError):
+        Curve(np.array([[0, 0], [1, 0], [1, 1.0]]), closed=True)
+
+
+def test_smoothing_options_validate():
+    with pytest.raises(ValueError):
+        SmoothingOptions(weights=(0.0,))
+    am = adapt(BASE, closed_curve((0.5, 0.5), 0.2, 0.1, 3, 0.0, 20), 0.2,
+               smoothing=SmoothingOptions(layers=3, weights=(3.0, 2.0, 1.0)))
+    assert np.all(areas(am.mesh) > 0)
+
+
+def test_curve_closest_point_and_tangent():
+    c = open_curve((0.1, 0.2), (0.9, 0.4), 0.1, 1, 7)
+    seg = np.arange(7).repeat(5)
+    s = np.tile(np.linspace(0, 1, 5), 7)
+    x = c.evaluate(seg, s)
+    k, t, p = c.closest_point(x)
+    assert maxabs(p - x) < 1e-12
+    h = 1e-6
+    fd = (c.evaluate(seg, np.clip(s + h, 0, 1)) - c.evaluate(seg, np.clip(s - h, 0, 1)))
+    fd /= (np.clip(s + h, 0, 1) - np.clip(s - h, 0, 1))[:, None]
+    assert maxabs(c.tangent(seg, s) - fd) < 1e-6
+
+
+def test_edge_places_interpolate_curve_parameter():
+    c = closed_curve((0.5, 0.5), 0.25, 0.1, 3, 0.0, 16)
+    am = adapt(BASE, c, 0.2)
+    seg, s = am.edge_places(0, [0.0, 1.0])
+    v = am.gamma_f_vertices[0]
+    assert maxabs(c.evaluate(seg[:, 0], s[:, 0]) - am.mesh.points[v]) < 1e-12
+    assert maxabs(c.evaluate(seg[:, 1], s[:, 1]) - am.mesh.points[np.roll(v, -1)]) < 1e-12
