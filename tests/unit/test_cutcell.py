@@ -13,7 +13,7 @@ from valvepetsc.cutcell.testing import closed_curve, open_curve, rect_mesh
 # area; the ε̂ shifts are limited to 10 % (min_area_ratio), new nodes lie at ε ≥ ε̂ or
 # next to a vertex already on γ^s, which gives thinner children only for curves that
 # graze a vertex
-AREA_FLOOR = 1e-6
+AREA_FLOOR = 1e-4
 
 BASE = rect_mesh(16, 16, jitter=0.25, seed=3)
 H = 1.0 / 16

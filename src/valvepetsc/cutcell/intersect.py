@@ -6,7 +6,12 @@ Our reading of the rule, made robust and deterministic:
   (smallest global parameter τ = segment + s); the paper takes "one, arbitrarily chosen".
 * An intersection within ``1e-9`` (relative) of an edge end is a *vertex hit*: the curve
   passes through that vertex, which then lies on γ^s without moving (it is snapped onto
-  γ^s if interior) and counts as moved.
+  γ^s if interior) and counts as moved.  An intersection within ``1e-3`` of an end that
+  already lies on γ^s is dropped: the curve grazes that vertex and recrosses the edge
+  below the mesh's resolution (a second intersection of the edge; we take the vertex).
+* The collinear case (a segment on the edge's line, e.g. γ^s along a wall): edge ends on
+  the segment are vertex hits, segment ends inside the edge are intersections, and an
+  edge with both ends on γ^s is not cut (it is a γ^f edge).
 * Shifts are made in passes: intersect, then process the candidate edges (ε < ε̂ or
   ε > 1 − ε̂) nearest-vertex-first (ties by edge number); the near vertex moves onto the
   intersection unless it is already on γ^s (each vertex moves at most once), it is a
@@ -33,6 +38,9 @@ NODE_WALL = 4  # node added, the near vertex may not leave its wall (or is a cor
 NODE_SHAPE = 5  # node added, moving the near vertex would squash a triangle
 
 T_TOL = 1e-9  # relative distance along an edge that counts as its end vertex
+# an intersection this close (relative) to an end already on γ^s is that end: the curve
+# grazes the vertex and crosses back below the mesh's resolution ("take one")
+NEAR_TOL = 1e-3
 
 
 @njit(cache=True)
@@ -97,6 +105,8 @@ def edge_cuts(P, E, S, sbox, on_seg, on_s):
                     if on_seg[b] < 0:
                         on_seg[b] = g
                         on_s[b] = s
+                    continue
+                if (t < NEAR_TOL and on_seg[a] >= 0) or (t > 1.0 - NEAR_TOL and on_seg[b] >= 0):
                     continue
                 if g + s < best[e]:
                     best[e] = g + s

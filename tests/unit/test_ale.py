@@ -1,0 +1,122 @@
+"""ALE + mapping between adapted meshes (§4.6, Fig. 5): exactness and grid velocity."""
+
+import numpy as np
+import pytest
+
+from valvepetsc.ale import ale_map, auxiliary_mesh
+from valvepetsc.cutcell import CutCellError, adapt
+from valvepetsc.cutcell.locate import Locator
+from valvepetsc.cutcell.testing import closed_curve, open_curve, rect_mesh
+from valvepetsc.fem.elements import p2plus
+
+BASE = rect_mesh(16, 16, jitter=0.25, seed=3)
+DT = 0.01
+
+
+def field(x):
+    """A globally quadratic vector field."""
+    return np.column_stack([
+        1.0 + x[:, 0] ** 2 - 2.0 * x[:, 0] * x[:, 1] + 0.5 * x[:, 1],
+        3.0 * x[:, 1] ** 2 - x[:, 0] + 0.25 * x[:, 0] * x[:, 1],
+    ])
+
+
+def curve(shift=(0.0, 0.0), closed=False):
+    if closed:
+        return closed_curve((0.5 + shift[0], 0.5 + shift[1]), 0.23, 0.12, 3, 0.4, 20)
+    return open_curve((0.15 + shift[0], 0.35 + shift[1]), (0.85 + shift[0], 0.6 + shift[1]), 0.07, 1, 16)
+
+
+@pytest.mark.parametrize("closed", [False, True])
+@pytest.mark.parametrize("curved", [False, True])
+def test_no_motion_maps_exactly(closed, curved):
+    """Solid at rest: M** = M*, every nodal value is reproduced, grid velocity zero."""
+    old = adapt(BASE, curve(closed=closed), 0.2, curved=curved)
+    new = adapt(BASE, curve(closed=closed), 0.2, curved=curved)
+    x = old.mesh.node_coords()
+    u = field(x)
+    u_new, u_grid = ale_map(old, u, DT, new, gamma_velocity=np.zeros_like(u))
+    assert np.abs(u_new - u).max() <= 1e-12
+    assert np.all(u_grid == 0.0)
+
+
+@pytest.mark.parametrize("closed", [False, True])
+def test_quadratic_field_maps_exactly_under_motion(closed):
+    """Straight cells, γ^s translated by δ: u_new = f(X_old) with X_old = x − Δt u_grid."""
+    delta = np.array([0.013, -0.006])
+    old = adapt(BASE, curve(closed=closed), 0.2, curved=False)
+    new = adapt(BASE, curve(delta, closed=closed), 0.2, curved=False)
+    x_old = old.mesh.node_coords()
+    u = field(x_old)
+    vel = np.tile(delta / DT, (len(u), 1))
+    u_new, u_grid = ale_map(old, u, DT, new, gamma_velocity=vel)
+    x_new = new.mesh.node_coords()
+    X = x_new - DT * u_grid
+    assert np.abs(u_new - field(X)).max() <= 1e-12
+    # the old positions lie in the fluid domain and near x_new
+    assert np.abs(u_grid * DT).max() <= 2 * np.abs(delta).max()
+
+
+def test_grid_velocity_zero_away_from_solid():
+    delta = np.array([0.01, 0.004])
+    old = adapt(BASE, curve(), 0.2)
+    new = adapt(BASE, curve(delta), 0.2)
+    u = field(old.mesh.node_coords())
+    vel = np.tile(delta / DT, (len(u), 1))
+    _, u_grid = ale_map(old, u, DT, new, gamma_velocity=vel)
+    x = new.mesh.node_coords()
+    c0, _, p0 = old.curves[0].closest_point(x)
+    _, _, p1 = new.curves[0].closest_point(x)
+    far = np.minimum(np.linalg.norm(x - p0, axis=1), np.linalg.norm(x - p1, axis=1)) > 0.35
+    assert far.sum() > 0.2 * len(x)
+    assert np.all(u_grid[far] == 0.0)
+    assert np.abs(u_grid[~far]).max() > 0
+
+
+def test_grid_velocity_is_displacement_rule_of_fig5():
+    """u_grid Δt is the auxiliary-mesh displacement interpolated at the node (Fig. 5)."""
+    delta = np.array([0.008, 0.005])
+    old = adapt(BASE, curve(), 0.2, curved=False)
+    new = adapt(BASE, curve(delta), 0.2, curved=False)
+    n = old.mesh.n_p2plus
+    vel = np.tile(delta / DT, (n, 1))
+    _, u_grid = ale_map(old, np.zeros((n, 2)), DT, new, increments=2, gamma_velocity=vel)
+    P, mid = auxiliary_mesh(old, vel * DT, increments=2)
+    m = old.mesh
+    # γ^f nodes moved by exactly u Δt (interior ones), the rest by the smoothing only
+    g = old.gamma_f_vertices[0]
+    assert np.allclose(P[g] - m.points[g], delta, atol=1e-15)
+    aux = np.concatenate([P[m.triangles], mid[m.tri_edges]], axis=1)
+    disp = np.concatenate([P[m.triangles] - m.points[m.triangles],
+                           mid[m.tri_edges] - m.midpoints[m.tri_edges]], axis=1)
+    x = new.mesh.node_coords()
+    cell, xi, found = Locator(aux).locate(x, tol=1e-10)
+    assert found.all()
+    phi, _ = p2plus(xi)
+    # P2 displacement (the bubble node moves with the P2 map): interpolate with p2 only
+    from valvepetsc.fem.elements import p2
+    phi2, _ = p2(xi)
+    d = np.einsum("nk,nkd->nd", phi2, disp[cell])
+    assert np.abs(u_grid * DT - d).max() <= 1e-12
+    assert phi.shape == (len(x), 7)
+
+
+def test_mapping_is_fast_enough_to_call_twice_per_step():
+    old = adapt(BASE, curve(), 0.2)
+    new = adapt(BASE, curve((0.01, 0.0)), 0.2)
+    u = field(old.mesh.node_coords())
+    ale_map(old, u, DT, new)  # JIT warm-up
+    import time
+
+    t = time.perf_counter()
+    ale_map(old, u, DT, new)
+    assert time.perf_counter() - t < 0.2
+
+
+def test_bad_input():
+    old = adapt(BASE, curve(), 0.2)
+    u = np.zeros((old.mesh.n_p2plus, 2))
+    with pytest.raises(CutCellError, match="dt"):
+        ale_map(old, u, 0.0, old)
+    with pytest.raises(CutCellError, match="rows"):
+        ale_map(old, u[:-1], DT, old)
