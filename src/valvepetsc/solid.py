@@ -353,6 +353,7 @@ class SolidState(NamedTuple):
     its: int  # Newton iterations (all solves of this step, bisections included)
     history: np.ndarray  # SNES residual norms of the last solve
     cuts: int = 0  # bisections of the load increment
+    failed: int = 0  # Newton iterations spent in failed solves (included in its)
 
 
 def dirichlet_rows(mesh: SolidMesh, layout, bcs: Sequence[Displacement], xn: np.ndarray,
@@ -488,18 +489,20 @@ def quasi_static(problem: SolidProblem, factors: Sequence[float],
             raise
 
     for target in factors:
-        pending, its, cuts = [float(target)], 0, 0
+        pending, its, cuts, failed = [float(target)], 0, 0, 0
         while pending:
             try:
                 terms, res, failed_its = step(pending[-1])
             except NewtonFailure as err:
                 its += err.its
+                failed += err.its
                 if len(pending) > max_cuts:
                     raise
                 pending.append(0.5 * (f_now + pending[-1]))
                 cuts += 1
                 continue
             its += res.its + failed_its
+            failed += failed_its
             f_now = pending.pop()
             state = res.x
             xn = xn + state[us].reshape(-1, 2)
@@ -508,7 +511,7 @@ def quasi_static(problem: SolidProblem, factors: Sequence[float],
         dl = tuple(t.body.project(t.xn[t.nodes] + state[us].reshape(-1, 2)[t.nodes]).delta
                    for t in cts)
         st = SolidState(float(target), xn.copy(), state[ps].reshape(-1, 3).copy(), lam, dl,
-                        its, res.history, cuts)
+                        its, res.history, cuts, failed)
         out.append(st)
         if monitor is not None:
             monitor(st)
