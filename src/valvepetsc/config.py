@@ -203,6 +203,7 @@ class Post:
     D: float = 1.0
     pressure_points: tuple = ()
     reference: Mapping[str, float] = field(default_factory=dict)
+    flux_x: float | None = None  # vertical section x = flux_x for the flux / leakage
 
 
 REFERENCE_KEYS = ("c_D", "c_L", "dp", "St", "c_D_max", "c_L_max")
@@ -218,9 +219,49 @@ def _post(t: "_Table") -> Post:
     post = Post(t.get("forces", None, str), t.q("U_mean", "velocity", 1.0, positive=True),
                 t.q("D", "length", 1.0, positive=True),
                 tuple(tuple(quantity(c, "length", f"{t.where}.pressure_points") for c in p) for p in pts),
-                MappingProxyType(ref))
+                MappingProxyType(ref), t.q("flux_x", "length", None))
     t.done()
     return post
+
+
+@dataclass(frozen=True)
+class Solid:
+    """The leaflet: a straight Q2 strip, a parallelogram whose coupled long side runs from
+    ``attach`` (on a wall) to ``tip``; the other long side is that side shifted by
+    ``shift`` along the wall (so the attachment edge lies on the wall), its width normal
+    to the strip equal to ``thickness``.  ``coupled``: the long side carrying γ^s (and
+    γ^c); ``clamp``: the solid part with u_s = 0 (Eq. 20)."""
+
+    G: float
+    attach: tuple[float, float]
+    tip: tuple[float, float]
+    thickness: float
+    n_along: int = 20
+    n_across: int = 2
+    coupled: str = "right"
+    clamp: str = "attachment"
+
+
+@dataclass(frozen=True)
+class Contact:
+    """Rigid contact of γ^c (the coupled side's nodes) with a straight fluid wall (§4.3)."""
+
+    wall: str | None = None
+    scaling: float | None = None  # complementarity c, default G / (element length)
+
+
+@dataclass(frozen=True)
+class CutCell:
+    eps_hat: float = 0.2
+    smoothing_layers: int = 2
+    coupling: bool = True  # False only to show that leakage tests can fail
+    free_end: bool = True
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    every: int = 100
+    restart: Path | None = None
 
 
 @dataclass(frozen=True)
@@ -236,9 +277,43 @@ class Run:
     petsc: Mapping[str, Any]
     post: Post
     raw: Mapping[str, Any]
+    solid: Solid | None = None
+    contact: Contact = Contact()
+    cutcell: CutCell = CutCell()
+    checkpoint: Checkpoint = Checkpoint()
+    probes: Mapping[str, tuple] = field(default_factory=dict)
+    snapshots: tuple[float, ...] = ()
 
 
-EXPERIMENTS = ("fluid",)
+EXPERIMENTS = ("fluid", "fsi")
+
+
+def _point(v: Any, where: str) -> tuple[float, float]:
+    if not isinstance(v, list) or len(v) != 2:
+        raise ConfigError(f"{where}: expected a point [x, y]")
+    return tuple(quantity(c, "length", where) for c in v)
+
+
+def _solid(t: _Table) -> Solid:
+    n_along, n_across = t.get("n_along", 20, int), t.get("n_across", 2, int)
+    if n_along < 1 or n_across < 1:
+        raise ConfigError(f"{t.where}: n_along and n_across must be ≥ 1")
+    s = Solid(t.q("G", "pressure", positive=True), _point(t.get("attach"), f"{t.where}.attach"),
+              _point(t.get("tip"), f"{t.where}.tip"), t.q("thickness", "length", positive=True),
+              n_along, n_across, t.get("coupled", "right", str), t.get("clamp", "attachment", str))
+    t.done()
+    return s
+
+
+def _cutcell(t: _Table) -> CutCell:
+    c = CutCell(t.q("eps_hat", "1", 0.2), t.get("smoothing_layers", 2, int),
+                t.get("coupling", True, bool), t.get("free_end", True, bool))
+    if not 0.0 < c.eps_hat < 0.5:
+        raise ConfigError(f"{t.where}.eps_hat: must lie in (0, 0.5), got {c.eps_hat}")
+    if c.smoothing_layers < 0:
+        raise ConfigError(f"{t.where}.smoothing_layers: must be ≥ 0")
+    t.done()
+    return c
 
 
 def _safe_output(path: str, where: str) -> Path:
@@ -322,6 +397,26 @@ def load(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Run:
 
     petsc = MappingProxyType(dict(top.get("petsc", {}, dict)))
     post = _post(top.sub("post", {}))
+    extra = {}
+    if experiment == "fsi":
+        if time.steady:
+            raise ConfigError(f"{path}.time: an fsi run is time-dependent (steady = false)")
+        extra["solid"] = _solid(top.sub("solid"))
+        ct = top.sub("contact", {})
+        extra["contact"] = Contact(ct.get("wall", None, str), ct.q("scaling", "pressure", None, positive=True))
+        ct.done()
+        extra["cutcell"] = _cutcell(top.sub("cutcell", {}))
+        ck = top.sub("checkpoint", {})
+        restart = ck.get("restart", None, str)
+        extra["checkpoint"] = Checkpoint(ck.get("every", 100, int), None if restart is None else Path(restart))
+        if extra["checkpoint"].every < 1:
+            raise ConfigError(f"{ck.where}.every: must be ≥ 1")
+        ck.done()
+        pr = top.sub("probes", {})
+        extra["probes"] = MappingProxyType({k: _point(pr.get(k), f"{pr.where}.{k}") for k in list(pr.data)})
+        pr.done()
+        snaps = top.get("snapshots", [], list)
+        extra["snapshots"] = tuple(quantity(v, "time", f"{path}.snapshots") for v in snaps)
     top.done()
     return Run(path, name, experiment, mesh, fluid, time, bcs, output, petsc, post,
-               MappingProxyType(data))
+               MappingProxyType(data), **extra)

@@ -11,4 +11,8 @@ def simulation(run: Run):
         from valvepetsc.flow import FlowSimulation
 
         return FlowSimulation(run)
+    if run.experiment == "fsi":
+        from valvepetsc.timestepping import FSISimulation
+
+        return FSISimulation(run)
     raise AssertionError(run.experiment)  # config.load rejects unknown experiments

@@ -121,13 +121,16 @@ def _jsonable(v):
 class History:
     """A CSV time history, one row per step, flushed as it goes."""
 
-    def __init__(self, path: str | Path, columns: Sequence[str], rank: int = 0):
+    def __init__(self, path: str | Path, columns: Sequence[str], rank: int = 0, append: bool = False):
         self.rank, self.columns = rank, list(columns)
         if rank == 0:
-            Path(path).parent.mkdir(parents=True, exist_ok=True)
-            self._f = open(path, "w", newline="")
+            path = Path(path)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            header = not (append and path.is_file())
+            self._f = open(path, "a" if append else "w", newline="")
             self._w = csv.writer(self._f)
-            self._w.writerow(self.columns)
+            if header:
+                self._w.writerow(self.columns)
             self._f.flush()
 
     def append(self, row: Mapping[str, float]) -> None:

@@ -6,6 +6,7 @@ from typing import Callable
 
 import numpy as np
 
+from valvepetsc.cutcell.locate import Locator
 from valvepetsc.fem import elements, quadrature
 from valvepetsc.mesh import TriMesh
 
@@ -41,30 +42,27 @@ def fluid_errors(mesh: TriMesh, u: np.ndarray, p: np.ndarray,
 def locate(mesh: TriMesh, points: np.ndarray, tol: float = 1e-10) -> tuple[np.ndarray, np.ndarray]:
     """Triangle and reference coordinates of ``points`` (m, 2) in the curved P2 mesh.
 
-    For post-processing a few points: candidates by bounding box, Newton inversion of
-    the P2 map.  Raises ``ValueError`` for a point outside the mesh.
+    Raises ``ValueError`` for a point outside the mesh.
     """
-    coords = mesh.cell_coords()
-    lo, hi = coords.min(axis=1), coords.max(axis=1)
-    cells = np.empty(len(points), dtype=np.int64)
-    ref = np.empty((len(points), 2))
-    for i, pt in enumerate(np.asarray(points, dtype=float)):
-        cand = np.flatnonzero(np.all((lo - tol <= pt) & (pt <= hi + tol), axis=1))
-        for t in cand:
-            X = np.array([1 / 3, 1 / 3])
-            for _ in range(20):
-                xq = elements.geometry_map(coords[t:t + 1], X[None])[0, 0]
-                Jq = elements.geometry_jacobian(coords[t:t + 1], X[None])[0, 0]
-                dX = np.linalg.solve(Jq, pt - xq)
-                X = X + dX
-                if np.linalg.norm(dX) < 1e-14:
-                    break
-            if X.min() >= -1e-9 and X.sum() <= 1 + 1e-9:
-                cells[i], ref[i] = t, X
-                break
-        else:
-            raise ValueError(f"point {pt.tolist()} is not inside the mesh")
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    cells, ref, found = Locator(mesh.cell_coords()).locate(points, tol)
+    if not np.all(found):
+        raise ValueError(f"point {points[~found][0].tolist()} is not inside the mesh")
     return cells, ref
+
+
+def velocity_at(mesh: TriMesh, u: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """P2+ velocity (n_p2plus, 2 nodal values) at physical ``points`` (m, 2)."""
+    cells, ref = locate(mesh, points)
+    phi, _ = elements.p2plus(ref)
+    return np.einsum("ma,mac->mc", phi, u[mesh.cell_nodes()[cells]])
+
+
+def flux_x(mesh: TriMesh, u: np.ndarray, x: float, y0: float, y1: float, n: int = 64) -> float:
+    """∫ u_1 dy over the vertical segment x = const, y ∈ [y0, y1] (Gauss, ``n`` points)."""
+    s, w = quadrature.gauss_line(n)
+    pts = np.column_stack([np.full(n, x), y0 + (y1 - y0) * s])
+    return float(np.sum(w * velocity_at(mesh, u, pts)[:, 0]) * (y1 - y0))
 
 
 def pressure_at(mesh: TriMesh, p: np.ndarray, points: np.ndarray) -> np.ndarray:

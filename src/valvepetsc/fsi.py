@@ -1,0 +1,190 @@
+"""Fluid–structure coupling by a Lagrange multiplier on γ^f (§2.2, §3 Eq. 14, §4.2, §4.4).
+
+λ^fsi is discontinuous P1 on every γ^f edge (2 nodes × 2 components, field ``lf``:
+dof ``4 e + 2 k + c`` of chain edge ``e``, end ``k``, component ``c``).  One coupling
+element per γ^f edge ties the fluid trace (3 nodes of the edge) to the solid velocity at
+the same material points of γ^s:
+
+    fluid rows  + ∫_γf w^f · λ          (A^f_fsi)
+    solid rows  − ∫_γf w^s · λ          (A^s_fsi)
+    λ rows        ∫_γf μ · (u^f − u^s)  (G^f_fsi, G^s_fsi = transposes)
+
+A quadrature point of a γ^f edge is located on γ^s by interpolating the curve parameter
+σ = segment + s linearly between the edge's two ends (every γ^f vertex lies on γ^s);
+γ^f stays where the step began while the solid moves to x^{n+1}: the coupling ties
+material points, consistent with u_s = Δx/Δt.
+
+Where an open γ^s ends inside a fluid triangle (§4.2, last paragraph), two more ``lf``
+dofs impose u^f(x_end) = u^s(end) at the curve end.
+
+Eq. 18: a multiplier component whose fluid velocity is prescribed by a Dirichlet
+condition (at a γ^f vertex on a wall; at the free end when every fluid node that carries
+it is prescribed) is set to zero: λ·n = 0, the coupling is disabled in that direction.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from valvepetsc.cutcell.adapt import AdaptedMesh
+from valvepetsc.fem import elements, q2, quadrature
+from valvepetsc.solidmesh import SolidMesh
+
+N_QUAD = 4  # Gauss points per γ^f edge: exact for the P1 × P2 products on straight edges
+
+
+class Coupling:
+    """γ^f of one adapted mesh, tied to the solid side ``side`` (one curve).
+
+    Parameters
+    ----------
+    adapted : the adapted fluid mesh M* of this step (curve 0 is the coupled side).
+    solid : the solid mesh; ``side`` the name of its coupled boundary part (γ^s).
+    xn : (nn, 2) solid configuration at tⁿ (γ^s as cut).
+    free_end : add the free-end point multiplier where γ^s ends inside a triangle.
+    """
+
+    def __init__(self, adapted: AdaptedMesh, solid: SolidMesh, side: str, free_end: bool = True):
+        self.adapted = adapted
+        self.chain_nodes = solid.part(side).nodes  # solid nodes along γ^s, 2m + 1
+        self.n_segments = (len(self.chain_nodes) - 1) // 2
+        mesh = adapted.mesh
+        self.vertices = np.asarray(adapted.gamma_f_vertices[0], dtype=np.int64)
+        self.edges = np.asarray(adapted.gamma_f_edges[0], dtype=np.int64)
+        sigma = np.asarray(adapted.gamma_f_segment[0], float) + np.asarray(adapted.gamma_f_s[0])
+        self.sigma = sigma  # curve parameter of each chain vertex
+        self.n_edges = len(self.edges)
+        self.ends = None
+        if free_end:
+            for fe in adapted.free_ends:
+                if fe.curve == 0 and not fe.at_start and fe.triangle >= 0 and \
+                        (fe.segment1 + fe.s1) - (fe.segment0 + fe.s0) > 1e-9:
+                    self.ends = fe
+        self.size = 4 * self.n_edges + (2 if self.ends is not None else 0)
+        self._mesh = mesh
+
+    # -- geometry -----------------------------------------------------------------------
+    def edge_nodes(self) -> np.ndarray:
+        """(ne, 3) fluid P2 nodes (start, end, mid) of each chain edge in chain order."""
+        m = self._mesh
+        a, b = self.vertices[:-1], self.vertices[1:]
+        return np.column_stack([a, b, m.nv + self.edges])
+
+    def solid_points(self, xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Segment (ne, nq) and local coordinate s (ne, nq) on γ^s of edge points ``xi``."""
+        s0, s1 = self.sigma[:-1, None], self.sigma[1:, None]
+        sig = s0 + xi[None, :] * (s1 - s0)
+        seg = np.clip(np.floor(sig), 0, self.n_segments - 1).astype(np.int64)
+        return seg, sig - seg
+
+    def blocks(self, layout, fluid_dirichlet: np.ndarray):
+        """Coupling elements: dofs (ne, nd) and the constant matrices A (ne, nd, nd)."""
+        mesh = self._mesh
+        xi, w = quadrature.gauss_line(N_QUAD)
+        N, dN = q2.edge_tabulate(xi)  # fluid trace basis, nodes at ξ = 0, 1/2, 1 ...
+        N, dN = N[:, [0, 2, 1]], dN[:, [0, 2, 1]]  # ... reordered to (start, end, mid)
+        fn = self.edge_nodes()
+        X = np.concatenate([mesh.points, mesh.midpoints])[fn]  # (ne, 3, 2)
+        tang = np.einsum("qa,ead->eqd", dN, X)
+        ds = w[None, :] * np.linalg.norm(tang, axis=-1)  # (ne, nq)
+        seg, s = self.solid_points(xi)
+        Ns, _ = q2.edge_tabulate(s.ravel())
+        Ns = Ns.reshape(*s.shape, 3)
+        lo = seg.min(axis=1)
+        span = int((seg.max(axis=1) - lo).max()) + 1 if self.n_edges else 1
+        n_sn = 2 * span + 1
+        # solid nodes of each element: chain positions 2 lo … 2 lo + 2 span
+        pos = 2 * lo[:, None] + np.arange(n_sn)
+        valid = pos < len(self.chain_nodes)
+        snodes = np.where(valid, self.chain_nodes[np.minimum(pos, len(self.chain_nodes) - 1)], -1)
+        # value of each element solid node's basis at each point
+        Ms = np.zeros((self.n_edges, len(xi), n_sn))
+        rel = 2 * (seg - lo[:, None])
+        for k in range(3):
+            np.put_along_axis(Ms, (rel + k)[..., None], Ns[..., k:k + 1], axis=2)
+        mu = np.column_stack([1.0 - xi, xi])  # (nq, 2)
+        Mf = np.einsum("eq,qa,qk->eak", ds, N, mu)  # ∫ N_a μ_k
+        Msl = np.einsum("eq,eqj,qk->ejk", ds, Ms, mu)  # ∫ N^s_j μ_k
+        nf, ns = 6, 2 * n_sn
+        nd = nf + ns + 4
+        A = np.zeros((self.n_edges, nd, nd))
+        for c in range(2):
+            rf = 2 * np.arange(3) + c
+            rs = nf + 2 * np.arange(n_sn) + c
+            rl = nf + ns + 2 * np.arange(2) + c
+            A[:, rf[:, None], rl[None, :]] = Mf
+            A[:, rs[:, None], rl[None, :]] = -Msl
+            A[:, rl[:, None], rf[None, :]] = Mf.transpose(0, 2, 1)
+            A[:, rl[:, None], rs[None, :]] = -Msl.transpose(0, 2, 1)
+        udofs = (layout.offset["uf"] + 2 * fn[:, :, None] + np.arange(2)).reshape(-1, nf)
+        sdofs = np.where(snodes[:, :, None] >= 0, layout.offset["us"] + 2 * snodes[:, :, None]
+                         + np.arange(2), -1).reshape(-1, ns)
+        ldofs = layout.offset["lf"] + 4 * np.arange(self.n_edges)[:, None] + np.arange(4)
+        dofs = np.hstack([udofs, sdofs, ldofs]).astype(np.int64)
+        disabled = np.isin(udofs[:, [0, 1, 2, 3]], fluid_dirichlet)  # (ne, 4): (start, end) × c
+        return dofs, A, ldofs[disabled]
+
+    def end_block(self, layout, fluid_dirichlet: np.ndarray):
+        """Free-end point constraint: dofs (1, 18), A (1, 18, 18), disabled λ dofs."""
+        fe = self.ends
+        mesh = self._mesh
+        t = fe.triangle
+        coords = mesh.cell_coords()[t:t + 1]
+        X = _invert_p2(coords[0], np.asarray(fe.point, float))
+        phi, _ = elements.p2plus(X[None])
+        nodes = mesh.cell_nodes()[t]
+        tip = self.chain_nodes[-1]
+        nd = 14 + 2 + 2
+        A = np.zeros((1, nd, nd))
+        for c in range(2):
+            rf = 2 * np.arange(7) + c
+            A[0, rf, 16 + c] = phi[0]
+            A[0, 16 + c, rf] = phi[0]
+            A[0, 14 + c, 16 + c] = -1.0
+            A[0, 16 + c, 14 + c] = -1.0
+        ud = (layout.offset["uf"] + 2 * nodes[:, None] + np.arange(2)).ravel()
+        sd = layout.offset["us"] + 2 * tip + np.arange(2)
+        ld = layout.offset["lf"] + 4 * self.n_edges + np.arange(2)
+        dofs = np.concatenate([ud, sd, ld])[None].astype(np.int64)
+        carried = np.abs(phi[0]) > 1e-12
+        disabled = [ld[c] for c in range(2)
+                    if np.all(np.isin(ud[2 * np.flatnonzero(carried) + c], fluid_dirichlet))]
+        return dofs, A, np.array(disabled, dtype=np.int64)
+
+
+def _invert_p2(coords: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Reference point of physical ``x`` in one P2 triangle (Newton on the map)."""
+    X = np.array([1.0 / 3.0, 1.0 / 3.0])
+    for _ in range(30):
+        xq = elements.geometry_map(coords[None], X[None])[0, 0]
+        J = elements.geometry_jacobian(coords[None], X[None])[0, 0]
+        dX = np.linalg.solve(J, x - xq)
+        X += dX
+        if np.linalg.norm(dX) < 1e-15:
+            break
+    return X
+
+
+class LinearTerm:
+    """A term whose element matrices are constant: residual A x_e (the coupling)."""
+
+    def __init__(self, dofs: np.ndarray, A: np.ndarray):
+        self.dofs, self.A = dofs, A
+
+    def element_arrays(self, x, cells):
+        d = self.dofs[cells]
+        xe = np.where(d >= 0, x[np.maximum(d, 0)], 0.0)
+        A = self.A[cells]
+        return A, np.einsum("eij,ej->ei", A, xe)
+
+
+def coupling_terms(coupling: Coupling, layout, fluid_dirichlet: np.ndarray):
+    """The coupling terms of one step and the λ dofs that Eq. 18 sets to zero."""
+    dofs, A, off = coupling.blocks(layout, fluid_dirichlet)
+    terms = [LinearTerm(dofs, A)]
+    disabled = [off]
+    if coupling.ends is not None:
+        d, Ae, off_e = coupling.end_block(layout, fluid_dirichlet)
+        terms.append(LinearTerm(d, Ae))
+        disabled.append(off_e)
+    return terms, np.concatenate(disabled).astype(np.int64)
