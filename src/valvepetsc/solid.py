@@ -431,7 +431,8 @@ def quasi_static(problem: SolidProblem, factors: Sequence[float],
                  options: Mapping[str, object] | None = None, prefix: str = "solid_",
                  monitor: Callable[[SolidState], None] | None = None,
                  max_cuts: int = 4,
-                 fallback: Mapping[str, object] | None = CONTACT_FALLBACK) -> list[SolidState]:
+                 fallback: Mapping[str, object] | None = CONTACT_FALLBACK,
+                 comm=None) -> list[SolidState]:
     """Solve the quasi-static problem for a sequence of load factors (load stepping).
 
     Each step is one Newton solve (PETSc SNES, MUMPS LU by default; options under
@@ -446,7 +447,7 @@ def quasi_static(problem: SolidProblem, factors: Sequence[float],
     -------
     One :class:`SolidState` per requested factor (``its``: Newton iterations of the
     solves that reached it, ``history``: residual norms of the last one, ``cuts``: number
-    of bisections).
+    of bisections).  ``comm`` defaults to COMM_WORLD (every rank gets the full states).
 
     Raises
     ------
@@ -457,7 +458,7 @@ def quasi_static(problem: SolidProblem, factors: Sequence[float],
     from valvepetsc.newton import NewtonFailure, solve
 
     mesh = problem.mesh
-    layout = layout_for(problem)
+    layout = layout_for(problem, comm)
     diam = float(np.linalg.norm(mesh.X.max(axis=0) - mesh.X.min(axis=0)))
     # residuals are forces (G × length): an absolute floor far below any load of interest;
     # the contact rows (c δ) may exceed the first residual by far: no divergence test

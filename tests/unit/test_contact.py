@@ -129,3 +129,23 @@ def test_unknown_contact_surface_name_is_a_clear_error():
         Circle((0, 0), -1.0)
     with pytest.raises(ValueError):
         Line((0, 0), (0, 0))
+
+
+@pytest.mark.mpi
+def test_contact_serial_equals_parallel():
+    """The beam-on-line path under ``mpirun -n 2`` equals a COMM_SELF solve."""
+    from mpi4py import MPI
+
+    m = strip((0, 0), (L, 0), T, 20, 2, side="centre")
+    prob = SolidProblem(m, G, (Displacement(("attachment",)),),
+                        (Pressure("left", 2.0 * 8 * EI / L**4),),
+                        (RigidContact(("right",), Line((0, -0.05), (1, -0.05))),))
+    f = [0.2, 0.4, 0.2, 0.0]
+    par = quasi_static(prob, f, comm=MPI.COMM_WORLD)
+    ser = quasi_static(prob, f, comm=MPI.COMM_SELF)
+    lmax = max(b.lam[0].max() for b in ser)
+    assert lmax > 0
+    for a, b in zip(par, ser):
+        assert a.its == b.its
+        assert np.abs(a.x - b.x).max() < 1e-10 * L
+        assert np.abs(a.lam[0] - b.lam[0]).max() <= 1e-8 * lmax
