@@ -71,3 +71,10 @@ meshes: $(VENV)/.pip-done  ## base fluid meshes (gmsh) → meshes/*.msh
 .PHONY: solid-demo
 solid-demo: install         ## standalone solid + rigid contact (leaflet tip onto the axis and back) → out/solid_demo/solid.xdmf
 	$(PY) -m valvepetsc.solid runs/solid_demo.toml $(ARGS)
+
+.PHONY: adapt-figure bench-adapt
+adapt-figure: install       ## §5.1 mesh cut along the leaflet (ε̂ 0.2 and 0.5) → out/figures/adapt_slab.png
+	MPLBACKEND=Agg $(PY) -m valvepetsc.cutcell.figure out/figures/adapt_slab.png
+
+bench-adapt: install        ## time adapt and ale_map on the §5.1 mesh (target ≤ 20 ms each)
+	$(PY) bench/bench_adapt.py

@@ -224,11 +224,34 @@ def ale_map(
         q[:, 1, 1] - q[:, 0, 1]
     )
     active = a2 > 1e-10 * a2_old
-    loc = Locator(aux_coords, active)
     x_new = np.ascontiguousarray(new.mesh.node_coords())
-    cell, xi, found = loc.locate(x_new, tol=1e-10, prefer=unchanged)
+    cn_old = mo.cell_nodes()
+    # Cells of an uncut base triangle that are the same in M*, B and M** carry their
+    # nodes over unchanged: copy those values, zero grid velocity (most of the mesh).
+    todo = np.ones(len(x_new), dtype=bool)
+    copy_new = copy_old = np.zeros(0, dtype=np.int64)
+    if new.base is old.base:
+        one_new = np.diff(new.child_ptr) == 1
+        one_old = np.diff(old.child_ptr) == 1
+        tn = np.flatnonzero(one_new[new.parent])
+        par = new.parent[tn]
+        k = one_old[par]
+        tn, to = tn[k], old.child_ptr[par[k]]
+        new_coords = new.mesh.cell_coords()
+        same = unchanged[to] & np.all(new_coords[tn] == old_coords[to], axis=(1, 2))
+        copy_new = new.mesh.cell_nodes()[tn[same]].ravel()
+        copy_old = cn_old[to[same]].ravel()
+        todo[copy_new] = False
+    rest = np.flatnonzero(todo)
+    loc = Locator(aux_coords, active)
+    cell, xi, found = loc.locate(x_new[rest], tol=1e-10, prefer=unchanged)
     if np.any(cell < 0):
         raise CutCellError(f"{int(np.sum(cell < 0))} nodes of the new mesh lie outside the old one")
-    u_new, u_grid = _interpolate(cell, xi, mo.cell_nodes(), u_old, old_coords, unchanged,
-                                 x_new, float(dt))
+    u_r, g_r = _interpolate(cell, xi, cn_old, u_old, old_coords, unchanged, x_new[rest],
+                            float(dt))
+    u_new = np.empty((len(x_new), u_old.shape[1]))
+    u_grid = np.zeros((len(x_new), 2))
+    u_new[copy_new] = u_old[copy_old]
+    u_new[rest] = u_r
+    u_grid[rest] = g_r
     return u_new, u_grid
