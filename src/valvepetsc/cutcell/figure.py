@@ -77,9 +77,11 @@ def draw(ax, am, window):
         x = c_.evaluate(k, tt - k)
         ax.plot(x[:, 0], x[:, 1], "--", color="tab:green", lw=2.0, label="free end")
     ang = min_angles(m)
+    near = np.isin(np.arange(m.nt), np.flatnonzero(split)) | np.any(
+        np.isin(m.triangles, np.concatenate(am.gamma_f_vertices)), axis=1)
     ax.set_title(
         f"ε̂ = {am.eps_hat}: {am.n_triangles} triangles, {am.n_coupling_edges} coupling edges, "
-        f"min angle {ang.min():.1f}° (cut cells {ang[split].min():.1f}°)",
+        f"min angle {ang.min():.1f}° (cells touching γ^f: {ang[near].min():.1f}°)",
         fontsize=9,
     )
     ax.set_xlim(x0, x1)
