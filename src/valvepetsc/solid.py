@@ -216,7 +216,9 @@ class ContactTerm:
     mesh, parts : the solid mesh and the names of the parts forming γ^c.
     body : rigid surface with ``project(x) → Projection`` (HalfPlane, Line, Circle).
     layout : a Layout with fields ``us`` and ``lc``.
-    c : complementarity scaling > 0 (units of G; default G if given, else 1).
+    c : complementarity scaling > 0, force per length² (e.g. G; :func:`build_terms` uses
+        G unless the :class:`RigidContact` gives one).  It only weighs λ against c δ where
+        both are non-zero, i.e. it moves no converged solution.
     xn, dt : x^n and Δt.
     first : index of this surface's first multiplier inside ``lc``.
     """
@@ -609,11 +611,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         cfg = tomllib.loads(run.read_text())
         problem, factors = problem_from_toml(cfg)
-    except (OSError, KeyError, ValueError) as err:  # MeshError, SolidError are ValueErrors
+    except KeyError as err:
+        print(f"error: {run}: missing key {err}", file=sys.stderr)
+        return 2
+    except (OSError, ValueError) as err:  # MeshError, SolidError, TOML errors are ValueErrors
         print(f"error: {run}: {err}", file=sys.stderr)
         return 2
     out = Path(cfg.get("output", {}).get("dir", f"out/{run.stem}"))
-    rank = problem_rank()
+    rank = _rank()
     t0 = time.perf_counter()
     cnodes = [problem.mesh.boundary_nodes(c.parts) for c in problem.contacts]
 
@@ -622,7 +627,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             act = [int(np.sum(l - (problem.G if c.c is None else c.c) * d >= 0))
                    for l, d, c in zip(st.lam, st.delta, problem.contacts)]
             dmin = min((float(d.min()) for d in st.delta), default=float("nan"))
-            print(f"factor {st.factor:5.3f}: {st.its:3d} Newton its (cuts {st.cuts}), "
+            print(f"factor {st.factor:5.3f}: {st.its:3d} Newton its ({st.failed} in failed "
+                  f"solves, {st.cuts} bisections), "
                   f"active {act}, min gap {dmin:+.3e}, residuals "
                   + " ".join(f"{r:.1e}" for r in st.history), flush=True)
 
@@ -634,8 +640,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
-def problem_rank() -> int:
-    """MPI rank of this process (0 without MPI)."""
+def _rank() -> int:
+    """MPI rank of this process."""
     from mpi4py import MPI
 
     return MPI.COMM_WORLD.rank
