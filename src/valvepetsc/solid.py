@@ -386,6 +386,23 @@ def dirichlet_rows(mesh: SolidMesh, layout, bcs: Sequence[Displacement], xn: np.
     return dofs[keep].astype(np.int64), vals[keep]
 
 
+def velocity_rows(mesh: SolidMesh, layout, parts: str | Sequence[str], value=(0.0, 0.0),
+                  components: Sequence[int] = (0, 1)):
+    """Global dofs and values of a prescribed solid velocity u_s on ``parts``.
+
+    ``value`` is (2,) or a callable X (n, 2) → (n, 2) of the reference positions.  Returns
+    (dofs, values) for :class:`valvepetsc.assembly.Dirichlet` (e.g. u_s = 0 on the
+    attachment, Eq. 20).
+    """
+    nodes = mesh.boundary_nodes(parts)
+    X = mesh.X[nodes]
+    u = np.asarray(value(X) if callable(value) else np.broadcast_to(
+        np.asarray(value, dtype=np.float64), X.shape), dtype=np.float64)
+    comps = list(components)
+    dofs = (layout.offset["us"] + 2 * nodes[:, None] + np.asarray(comps)).ravel()
+    return dofs.astype(np.int64), u[:, comps].ravel()
+
+
 def build_terms(problem: SolidProblem, layout, xn: np.ndarray, factor: float, dt: float = 1.0):
     """Terms of one load step: solid, loads × factor, contacts (in ``problem`` order)."""
     mesh = problem.mesh

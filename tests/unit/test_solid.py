@@ -134,6 +134,13 @@ def test_large_deflection_quadratic_newton_and_refinement(large_deflection):
         assert drops[na, nc] >= 0.30
         assert _order(sts[-1].history) > 1.7  # quadratic up to the round-off floor
         assert all(s.its <= 8 for s in sts)
+    # inextensible Euler–Bernoulli elastica θ'' = −α cos θ, θ(0) = 0, θ'(1) = 0 at α = 1.5
+    # (RK4 shooting, 4000 steps): tip drop 0.41098 L; the beam of thickness L/40 adds
+    # shear and the clamped face, −0.3 % at small loads (see the cantilever test)
+    for k, d in drops.items():
+        print(f"  {k[0]}x{k[1]}: drop / elastica - 1 = {d / 0.41098 - 1:+.2%}")
+    assert abs(drops[80, 4] / 0.41098 - 1) < 0.005
+    assert abs(drops[20, 2] / 0.41098 - 1) < 0.015
     ch = abs(drops[80, 4] / drops[40, 2] - 1)
     ch20 = abs(drops[80, 4] / drops[20, 2] - 1)
     print(f"  refinement 2x40 -> 4x80 changes the drop by {ch:.2%} (2x20 -> 4x80: {ch20:.2%})")
@@ -152,6 +159,22 @@ def test_area_preserved_under_large_deformation(large_deflection):
         _, dV, _ = reference_tables(m)
         J = F[..., 0, 0] * F[..., 1, 1] - F[..., 0, 1] * F[..., 1, 0]
         assert np.abs(((J - 1) * dV).sum(axis=1)).max() < 1e-9 * dV.sum(axis=1).max()
+
+
+def test_prescribed_velocity_moves_the_solid_by_dt_u():
+    """A uniform prescribed velocity on the attachment translates the free solid by Δt u."""
+    from valvepetsc.assembly import Assembler, Dirichlet
+    from valvepetsc.newton import solve
+    from valvepetsc.solid import velocity_rows
+
+    m = strip((0, 0), (1, 0), 0.1, 4, 2)
+    layout = layout_for(SolidProblem(m, G))
+    dt, u = 0.01, np.array([0.3, -0.2])
+    bc = Dirichlet(*velocity_rows(m, layout, "attachment", u))
+    x0 = np.zeros(layout.size)
+    res = solve(Assembler(layout, [SolidTerm(m, G, layout, m.X, dt)], bc), x0)
+    us = res.x[layout.field_slice("us")].reshape(-1, 2)
+    assert np.abs(us - u).max() < 1e-9 * np.abs(u).max()
 
 
 # ------------------------------------------------------------------------- bad input
