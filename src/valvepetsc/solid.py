@@ -18,7 +18,7 @@ the displacement increment of a step) used by the tests and ``make solid-demo``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Callable, Mapping, NamedTuple, Sequence
 
