@@ -44,7 +44,7 @@ class Pattern:
 def build_pattern(n: int, r0: int, r1: int, dofs_list: Sequence[np.ndarray]) -> Pattern:
     """Build the CSR pattern of rows ``[r0, r1)`` from the terms' dof arrays."""
     nown = r1 - r0
-    cells, rows, keys_all = [], [], [np.arange(nown, dtype=np.int64) * n + np.arange(r0, r1)]
+    cells, rows, R, C, sizes = [], [], [], [], []
     for dofs in dofs_list:
         dofs = np.asarray(dofs, dtype=np.int64)
         owned = (dofs >= r0) & (dofs < r1)
@@ -53,50 +53,59 @@ def build_pattern(n: int, r0: int, r1: int, dofs_list: Sequence[np.ndarray]) -> 
         r = np.where(owned[c], d - r0, -1)
         cells.append(c)
         rows.append(r)
-        keys_all.append(_pair_keys(r, d, n))
-    keys = np.unique(np.concatenate(keys_all))
-    row_of = keys // n
+        k, nd = d.shape
+        rr = np.broadcast_to(r[:, :, None], (k, nd, nd))
+        cc = np.broadcast_to(d[:, None, :], (k, nd, nd))
+        R.append(np.where(cc >= 0, rr, -1).ravel())
+        C.append(cc.ravel())
+        sizes.append((k, nd))
+    diag = np.arange(nown, dtype=np.int64)
+    R.append(diag)
+    C.append(diag + r0)
+    indptr, indices, slot = _csr(nown, np.concatenate(R), np.concatenate(C))
+    slots, at = [], 0
+    for k, nd in sizes:
+        slots.append(slot[at:at + k * nd * nd].reshape(k, nd, nd))
+        at += k * nd * nd
+    return Pattern(n, r0, r1, indptr.astype(np.int32), indices.astype(np.int32), slot[at:],
+                   tuple(cells), tuple(rows), tuple(slots))
+
+
+@njit(cache=True)
+def _csr(nown, R, C):
+    """CSR of the (row, col) entries (R < 0: none) and each entry's slot (counting sort by
+    row, then a small sort per row)."""
+    m = R.size
+    count = np.zeros(nown + 1, dtype=np.int64)
+    for e in range(m):
+        if R[e] >= 0:
+            count[R[e] + 1] += 1
+    start = np.cumsum(count)
+    bucket = np.empty(start[nown], dtype=np.int64)
+    fill = start[:nown].copy()
+    for e in range(m):
+        r = R[e]
+        if r >= 0:
+            bucket[fill[r]] = e
+            fill[r] += 1
+    slot = np.full(m, -1, dtype=np.int64)
     indptr = np.zeros(nown + 1, dtype=np.int64)
-    np.add.at(indptr, row_of + 1, 1)
-    indptr = np.cumsum(indptr)
-    indices = (keys % n).astype(np.int32)
-    slots = tuple(_slots(r, np.asarray(dofs, np.int64)[c], keys, n) for r, c, dofs in zip(rows, cells, dofs_list))
-    diag = np.searchsorted(keys, np.arange(nown, dtype=np.int64) * n + np.arange(r0, r1))
-    return Pattern(n, r0, r1, indptr.astype(np.int32), indices, diag, tuple(cells), tuple(rows), slots)
-
-
-@njit(cache=True)
-def _pair_keys(rows, dofs, n):
-    k, nd = rows.shape
-    out = np.empty(k * nd * nd, dtype=np.int64)
-    m = 0
-    for e in range(k):
-        for i in range(nd):
-            r = rows[e, i]
-            if r < 0:
-                continue
-            for j in range(nd):
-                c = dofs[e, j]
-                if c >= 0:
-                    out[m] = r * n + c
-                    m += 1
-    return out[:m]
-
-
-@njit(cache=True)
-def _slots(rows, dofs, keys, n):
-    k, nd = rows.shape
-    out = np.full((k, nd, nd), -1, dtype=np.int64)
-    for e in range(k):
-        for i in range(nd):
-            r = rows[e, i]
-            if r < 0:
-                continue
-            for j in range(nd):
-                c = dofs[e, j]
-                if c >= 0:
-                    out[e, i, j] = np.searchsorted(keys, r * n + c)
-    return out
+    indices = np.empty(start[nown], dtype=np.int64)
+    nnz = 0
+    for r in range(nown):
+        ids = bucket[start[r]:start[r + 1]]
+        cols = C[ids]
+        order = np.argsort(cols)
+        last = -1
+        for q in order:
+            c = cols[q]
+            if c != last:
+                indices[nnz] = c
+                nnz += 1
+                last = c
+            slot[ids[q]] = nnz - 1
+        indptr[r + 1] = nnz
+    return indptr, indices[:nnz], slot
 
 
 @njit(cache=True)

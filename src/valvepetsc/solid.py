@@ -19,6 +19,7 @@ the displacement increment of a step) used by the tests and ``make solid-demo``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from types import MappingProxyType
 from typing import Callable, Mapping, NamedTuple, Sequence
 
@@ -54,6 +55,7 @@ def _us_dofs(layout, nodes: np.ndarray) -> np.ndarray:
     return layout.offset["us"] + 2 * nodes[:, None] + np.arange(2)
 
 
+@lru_cache(maxsize=8)  # per reference mesh: the FSI loop builds a SolidTerm every step
 def reference_tables(mesh: SolidMesh, n: int = 3):
     """Per-quad quadrature data in the reference configuration.
 
