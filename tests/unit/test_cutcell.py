@@ -6,7 +6,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from valvepetsc.cutcell import Curve, CutCellError, SmoothingOptions, adapt
+from valvepetsc.cutcell.adapt import _JAC_X, JACOBIAN_FLOOR
 from valvepetsc.cutcell.intersect import NODE, NODE_LOCKED, NODE_SHAPE, NODE_WALL
+from valvepetsc.fem.elements import geometry_jacobian
 from valvepetsc.cutcell.testing import closed_curve, open_curve, rect_mesh
 
 # every adapted triangle keeps at least this fraction of its base (parent) triangle's
@@ -90,6 +92,7 @@ def check_invariants(base, am, eps_hat, smoothed):
         assert np.all(dist <= 0.5 * H * 2)
     # γ^f: on γ^s, one ordered chain per curve, midside nodes on γ^s along the normal
     assert am.n_chain_breaks == 0
+    n_off = 0
     for ci, c in enumerate(am.curves):
         v, e = am.gamma_f_vertices[ci], am.gamma_f_edges[ci]
         x = c.evaluate(am.gamma_f_segment[ci], am.gamma_f_s[ci])
@@ -101,11 +104,37 @@ def check_invariants(base, am, eps_hat, smoothed):
         w = np.roll(v, -1)[: len(e)]
         assert np.array_equal(np.sort(m.edges[e], axis=1), np.sort(np.column_stack([v[: len(e)], w]), axis=1))
         xm = c.evaluate(am.gamma_f_mid_segment[ci], am.gamma_f_mid_s[ci])
-        assert maxabs(m.midpoints[e] - xm) <= 1e-12
+        off_curve = np.linalg.norm(m.midpoints[e] - xm, axis=1) > 1e-12
+        n_off += int(off_curve.sum())
         chord = m.points[w] - m.points[v[: len(e)]]
         off = m.midpoints[e] - 0.5 * (m.points[w] + m.points[v[: len(e)]])
         assert maxabs(np.sum(chord * off, 1)) <= 1e-9 * H * H
     assert am.n_coupling_edges == sum(len(e) for e in am.gamma_f_edges)
+    # curved midside nodes lie on γ^s unless pulled back to keep a cell unfolded
+    assert n_off <= am.n_straightened
+    det = np.linalg.det(geometry_jacobian(m.cell_coords(), _JAC_X)).min(axis=1)
+    assert np.all(det >= JACOBIAN_FLOOR * 2 * areas(m) * (1 - 1e-9))
+
+
+def min_curvature_radius(c):
+    """Smallest radius of curvature of a curve (per segment x'' = 2b is constant)."""
+    S = c.segments
+    b = 2.0 * (S[:, 0] - 2.0 * S[:, 1] + S[:, 2])
+    s = np.linspace(0, 1, 9)
+    k = np.arange(c.n_segments)
+    t = c.tangent(k[:, None], s[None, :])
+    cross = np.abs(t[..., 0] * b[:, None, 1] - t[..., 1] * b[:, None, 0])
+    kappa = cross / np.linalg.norm(t, axis=-1) ** 3
+    return 1.0 / max(kappa.max(), 1e-300)
+
+
+def resolved(c):
+    """γ^s resolved by the base mesh: curvature radius at least the mesh size h.
+
+    Below that a curve can cross one edge twice within one triangle; the paper keeps
+    one of the two intersections, and γ^f may then break into pieces.
+    """
+    return min_curvature_radius(c) >= H
 
 
 open_curves = st.builds(
@@ -114,13 +143,15 @@ open_curves = st.builds(
     ),
     st.floats(0.25, 0.75), st.floats(0.25, 0.75), st.floats(0, 2 * np.pi),
     st.floats(0.05, 0.6), st.floats(-0.15, 0.15), st.integers(1, 2), st.integers(3, 30),
-).filter(lambda c: np.all((c.nodes > 0.05) & (c.nodes < 0.95)))
+).filter(lambda c: np.all((c.nodes > 0.05) & (c.nodes < 0.95)) and resolved(c))
 
+# loops narrower than ~3 cells can pass twice through one fan of triangles, crossing
+# edges twice (one intersection kept): the smallest half-width is kept ≥ 1.5 h
 closed_curves = st.builds(
     lambda cx, cy, r, d, w, ph, n, asp: closed_curve((cx, cy), r, d, w, ph, n, asp),
-    st.floats(0.4, 0.6), st.floats(0.4, 0.6), st.floats(0.08, 0.3), st.floats(0, 0.2),
+    st.floats(0.4, 0.6), st.floats(0.4, 0.6), st.floats(0.1, 0.3), st.floats(0, 0.2),
     st.integers(2, 4), st.floats(0, 2 * np.pi), st.integers(8, 40), st.floats(0.6, 1.0),
-)
+).filter(lambda c: resolved(c) and np.ptp(c.nodes, axis=0).min() >= 3 * H)
 
 FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 

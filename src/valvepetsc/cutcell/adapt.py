@@ -78,6 +78,8 @@ class AdaptedMesh:
     cut_edges, cut_eps, cut_action : base edges that got a node, their ε and the reason
         code (:mod:`valvepetsc.cutcell.intersect`).
     n_chain_breaks, chord_misses : diagnostics, zero when γ^f is one chain per curve.
+    n_straightened : γ^f edges whose midside node was pulled back off γ^s because the
+        projection would fold a neighbouring cell (thin cut cells next to a bulging γ^s).
     """
 
     mesh: TriMesh
@@ -105,6 +107,7 @@ class AdaptedMesh:
     cut_action: np.ndarray
     n_chain_breaks: int
     chord_misses: int
+    n_straightened: int = 0
 
     @property
     def n_triangles(self) -> int:
@@ -363,6 +366,7 @@ def adapt(
     mid[same] = base.midpoints[parent_edge[same]]
 
     gv, ge, gseg, gs, gmseg, gms, free = [], [], [], [], [], [], []
+    curved_e = []
     breaks = 0
     for ci, c in enumerate(curves):
         ids, lk, ls = chains[ci]
@@ -388,6 +392,7 @@ def adapt(
             mseg[i], ms[i] = kk, sm
             if curved:
                 mid[eid[i]] = xm
+                curved_e.append(eid[i])
         gv.append(ids)
         ge.append(eid)
         gseg.append(lk)
@@ -395,6 +400,9 @@ def adapt(
         gmseg.append(mseg)
         gms.append(ms)
 
+    n_straightened = 0
+    if curved_e:
+        n_straightened = _keep_cells_valid(X, tri, tri_edges, edges, mid, np.asarray(curved_e))
     mesh = TriMesh(X, tri, edges, tri_edges, mid, tags, MappingProxyType(dict(base.tag_names)))
 
     for ci, c in enumerate(curves):
@@ -435,7 +443,44 @@ def adapt(
         shift_edges=rec_e.copy(), shift_vertices=rec_v.copy(), shift_eps=rec_t.copy(),
         cut_edges=cut_e.copy(), cut_eps=tt[cut_e].copy(), cut_action=action[cut_e].copy(),
         n_chain_breaks=int(breaks), chord_misses=int(misses),
+        n_straightened=int(n_straightened),
     )
+
+
+_JAC_X = np.array([[0, 0], [1, 0], [0, 1], [0.5, 0], [0.5, 0.5], [0, 0.5], [1 / 3, 1 / 3],
+                   [1 / 6, 1 / 6], [2 / 3, 1 / 6], [1 / 6, 2 / 3]])
+JACOBIAN_FLOOR = 0.05
+
+
+def _keep_cells_valid(X, tri, tri_edges, edges, mid, ce):
+    """Pull curved γ^f midside nodes back towards the chord where a cell would fold.
+
+    A cell next to a curved edge must keep det J ≥ JACOBIAN_FLOOR × its straight value at
+    the vertices, edge midpoints, centroid and three inner points; the curving of an edge
+    failing that is halved (up to five times, then dropped).  Returns how many edges
+    ended up not on γ^s.
+    """
+    from valvepetsc.fem.elements import geometry_jacobian
+
+    target = mid[ce].copy()
+    chord = 0.5 * (X[edges[ce, 0]] + X[edges[ce, 1]])
+    cells = np.flatnonzero(np.isin(tri_edges, ce).any(axis=1))
+    p = X[tri[cells]]
+    d1, d2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    a2 = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    f = np.ones(len(ce))
+    pos = {int(e): i for i, e in enumerate(ce)}
+    for it in range(7):
+        coords = np.concatenate([X[tri[cells]], mid[tri_edges[cells]]], axis=1)
+        det = np.linalg.det(geometry_jacobian(coords, _JAC_X)).min(axis=1)
+        bad = det < JACOBIAN_FLOOR * a2
+        if not bad.any():
+            break
+        hit = np.unique(tri_edges[cells[bad]].ravel())
+        idx = np.array([pos[int(e)] for e in hit if int(e) in pos], dtype=np.int64)
+        f[idx] = 0.0 if it >= 5 else 0.5 * f[idx]
+        mid[ce] = chord + f[:, None] * (target - chord)
+    return int(np.sum(f < 1.0))
 
 
 def _tris_of(p, nv0, bd, enode, cut_e):
