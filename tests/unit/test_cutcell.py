@@ -325,3 +325,23 @@ def test_edge_places_interpolate_curve_parameter():
     v = am.gamma_f_vertices[0]
     assert maxabs(c.evaluate(seg[:, 0], s[:, 0]) - am.mesh.points[v]) < 1e-12
     assert maxabs(c.evaluate(seg[:, 1], s[:, 1]) - am.mesh.points[np.roll(v, -1)]) < 1e-12
+
+
+def test_several_curves():
+    c1 = closed_curve((0.3, 0.3), 0.15, 0.1, 3, 0.0, 16)
+    c2 = open_curve((0.55, 0.6), (0.9, 0.85), 0.03, 1, 10)
+    am = adapt(BASE, [c1, c2], 0.2)
+    check_invariants(BASE, am, 0.2, smoothed=True)
+    assert len(am.gamma_f_edges) == 2 and all(len(e) > 3 for e in am.gamma_f_edges)
+    assert {fe.curve for fe in am.free_ends} <= {1}
+
+
+@pytest.mark.mpi
+def test_same_mesh_on_every_rank(comm):
+    import hashlib
+
+    am = adapt(BASE, closed_curve((0.5, 0.5), 0.27, 0.1, 3, 0.3, 24), 0.2)
+    parts = (am.mesh.points, am.mesh.triangles, am.mesh.midpoints, am.mesh.edge_tags,
+             am.parent, am.gamma_f_vertices[0], am.gamma_f_edges[0])
+    digest = hashlib.sha256(b"".join(np.ascontiguousarray(p).tobytes() for p in parts)).hexdigest()
+    assert len(set(comm.allgather(digest))) == 1
