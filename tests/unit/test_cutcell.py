@@ -345,3 +345,21 @@ def test_same_mesh_on_every_rank(comm):
              am.parent, am.gamma_f_vertices[0], am.gamma_f_edges[0])
     digest = hashlib.sha256(b"".join(np.ascontiguousarray(p).tobytes() for p in parts)).hexdigest()
     assert len(set(comm.allgather(digest))) == 1
+
+
+def test_curve_poking_through_a_wall_with_allow_outside():
+    """A solid penetrating the wall (away from its contact side): refused by default,
+    with ``allow_outside`` γ^f ends on the wall and the outside piece is a free end."""
+    base = rect_mesh(16, 8, lx=1.0, ly=0.5)
+    c = Curve.from_polyline(np.linspace([0.5, 0.5], [0.43, -0.02], 11))
+    with pytest.raises(CutCellError, match="leaves the fluid domain"):
+        adapt(base, c, 0.2)
+    am = adapt(base, c, 0.2, allow_outside=True)
+    m = am.mesh
+    cnt = np.bincount(m.tri_edges.ravel(), minlength=m.ne)
+    assert set(np.unique(cnt)) <= {1, 2}
+    assert np.all(m.points[:, 1] >= 0.0)
+    last = am.gamma_f_vertices[0][-1]
+    assert m.points[last, 1] == 0.0
+    (fe,) = am.free_ends
+    assert fe.triangle == -1 and fe.vertex == last and not fe.at_start

@@ -192,7 +192,7 @@ def _eval_many(S, g, s):
     return p0 * ((1 - s) * (1 - 2 * s)) + p1 * (4 * s * (1 - s)) + p2 * (s * (2 * s - 1))
 
 
-def _validate(base: TriMesh, bd: _BaseData, curves, eps_hat: float) -> None:
+def _validate(base: TriMesh, bd: _BaseData, curves, eps_hat: float, allow_outside: bool) -> None:
     if not (0.0 < eps_hat <= 0.5) or not np.isfinite(eps_hat):
         raise CutCellError(f"eps_hat must lie in (0, 0.5], got {eps_hat!r}")
     for i, c in enumerate(curves):
@@ -200,6 +200,8 @@ def _validate(base: TriMesh, bd: _BaseData, curves, eps_hat: float) -> None:
             raise CutCellError(f"curve {i} is a {type(c).__name__}, expected Curve")
         if c.self_intersects():
             raise CutCellError(f"curve {i} intersects itself")
+        if allow_outside:
+            continue
         s = np.linspace(0.0, 1.0, 9)
         k = np.arange(c.n_segments)
         pts = c.evaluate(np.repeat(k, len(s)), np.tile(s, len(k)))
@@ -220,6 +222,7 @@ def adapt(
     curved: bool = True,
     min_area_ratio: float = 0.1,
     max_pass: int = 8,
+    allow_outside: bool = False,
 ) -> AdaptedMesh:
     """Cut ``base`` along the curves γ^s and return the adapted mesh (§4.1.1–4.1.3).
 
@@ -234,17 +237,23 @@ def adapt(
         straight.
     min_area_ratio : an ε̂ shift may not leave a triangle with less of its base area.
     max_pass : limit on the intersect–shift passes.
+    allow_outside : accept a curve that pokes through a wall (a solid penetrating a
+        wall away from its contact surface, §5.1): its pieces outside the fluid stay
+        uncoupled, γ^f ends on the wall there (chain pairs across the outside piece get
+        an edge only if a wall edge joins them, else −1); a free end outside the fluid
+        has ``triangle = −1``.
 
     Raises
     ------
     CutCellError
-        ε̂ outside (0, 0.5], a curve leaving the fluid domain or crossing itself.
+        ε̂ outside (0, 0.5], a curve leaving the fluid domain (unless ``allow_outside``)
+        or crossing itself.
     """
     curves = (curves,) if isinstance(curves, Curve) else tuple(curves)
     if not curves:
         raise CutCellError("no curve given")
     bd = _base_data(base)
-    _validate(base, bd, curves, float(eps_hat))
+    _validate(base, bd, curves, float(eps_hat), allow_outside)
     eps_hat = float(eps_hat)
     nv0, ne0 = base.nv, base.ne
     T0, E0, TE0 = base.triangles, base.edges, base.tri_edges
@@ -273,7 +282,12 @@ def adapt(
     nn = len(cut_e)
     enode = np.full(ne0, -1, dtype=np.int64)
     enode[cut_e] = nv0 + np.arange(nn)
-    X = np.concatenate([P, _eval_many(S, sg[cut_e], ss[cut_e])]) if nn else P.copy()
+    Xn = _eval_many(S, sg[cut_e], ss[cut_e])
+    # nodes on wall edges lie exactly on the wall line
+    wb = bd.ebound[cut_e]
+    ew = E0[cut_e[wb]]
+    Xn[wb] = P[ew[:, 0]] + tt[cut_e[wb], None] * (P[ew[:, 1]] - P[ew[:, 0]])
+    X = np.concatenate([P, Xn])
     nv = nv0 + nn
     v_seg = np.concatenate([on_seg, sg[cut_e]])
     v_s = np.concatenate([on_s, ss[cut_e]])
@@ -542,7 +556,7 @@ def _seg_point(Sc, k, s):
 def _find_child(mesh, base, bd, child_ptr, x):
     cell, _, found = bd.locator.locate(np.asarray(x)[None, :], tol=1e-9)
     t = int(cell[0])
-    if t < 0:
+    if t < 0 or not found[0]:
         return -1
     best, bt = -np.inf, -1
     for c in range(child_ptr[t], child_ptr[t + 1]):

@@ -192,6 +192,10 @@ def apply_eps_rule(P, T, E, S, sbox, eps_hat, vkind, ebound, v2t_ptr, v2t_idx, a
                              e, v, sg[e], ss[e], min_ratio) != 0:
                 continue
             x, y = _eval(S, sg[e], ss[e])
+            if vkind[v] == 1:
+                # a wall vertex stays exactly on its wall line (γ^s meets it to roundoff)
+                x = P[a, 0] + tt[e] * (P[b, 0] - P[a, 0])
+                y = P[a, 1] + tt[e] * (P[b, 1] - P[a, 1])
             P[v, 0] = x
             P[v, 1] = y
             on_seg[v] = sg[e]
