@@ -120,3 +120,31 @@ def test_bad_input():
         ale_map(old, u, 0.0, old)
     with pytest.raises(CutCellError, match="rows"):
         ale_map(old, u[:-1], DT, old)
+
+
+def test_tip_sliding_along_the_wall():
+    """Contact: the tip on the bottom wall slides by δ; the auxiliary mesh keeps its wall
+    vertices on the wall and a quadratic field still maps exactly (straight cells)."""
+    from valvepetsc.cutcell import Curve
+
+    base = rect_mesh(16, 8, lx=1.0, ly=0.5)
+    delta = np.array([0.012, 0.0])
+
+    def leaf(dx):
+        return Curve.from_polyline(np.linspace([0.5, 0.5], [0.43 + dx, 0.0], 11))
+
+    old = adapt(base, leaf(0.0), 0.2, curved=False)
+    new = adapt(base, leaf(delta[0]), 0.2, curved=False)
+    n = old.mesh.n_p2plus
+    vel = np.zeros((n, 2))
+    gv = old.gamma_f_vertices[0]
+    vel[gv] = delta / DT * (1 - old.mesh.points[gv, 1:2] / 0.5)  # pinned at the top
+    vel[gv, 1] -= 0.3  # a normal component at the wall is dropped there
+    P, _ = auxiliary_mesh(old, vel * DT)
+    wall = old.mesh.boundary_nodes("bottom")
+    wall = wall[wall < old.mesh.nv]
+    assert np.all(P[wall, 1] == 0.0)
+    u = field(old.mesh.node_coords())
+    u_new, u_grid = ale_map(old, u, DT, new, gamma_velocity=vel)
+    X = new.mesh.node_coords() - DT * u_grid
+    assert np.abs(u_new - field(X)).max() <= 1e-12
