@@ -42,8 +42,9 @@ class FreeEnd:
 
     The uncoupled piece runs on curve ``curve`` from ``(segment0, s0)`` to
     ``(segment1, s1)`` (increasing parameter); ``vertex`` is the γ^f vertex where it
-    meets γ^f (−1 if γ^f is empty), ``point`` the curve end and ``triangle`` the adapted
-    triangle holding it.
+    meets γ^f, ``point`` the curve end and ``triangle`` the adapted triangle holding it
+    (−1 outside the fluid, see ``allow_outside``).  A curve meeting no fluid edge gives
+    one entry for the whole curve (``at_start``, ``vertex = −1``, point = its start).
     """
 
     curve: int
@@ -429,7 +430,7 @@ def adapt(
         if len(ids) == 0 or tau_c[0] > 1e-12:
             ends.append((True, ids[0] if len(ids) else -1, 0, 0.0,
                          (int(lk[0]), float(ls[0])) if len(ids) else (m - 1, 1.0)))
-        if len(ids) == 0 or tau_c[-1] < m - 1e-12:
+        if len(ids) and tau_c[-1] < m - 1e-12:
             ends.append((False, ids[-1] if len(ids) else -1, m - 1, 1.0,
                          (int(lk[-1]), float(ls[-1])) if len(ids) else (0, 0.0)))
         for at_start, vtx, ke, se, (kv, sv) in ends:
