@@ -153,7 +153,7 @@ closed_curves = st.builds(
     st.integers(2, 4), st.floats(0, 2 * np.pi), st.integers(8, 40), st.floats(0.6, 1.0),
 ).filter(lambda c: resolved(c) and np.ptp(c.nodes, axis=0).min() >= 3 * H)
 
-FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+FAST = settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 
 
 @FAST
@@ -176,7 +176,7 @@ def test_closed_curves_invariants(curve, eps_hat):
     assert am.free_ends == ()
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=50, deadline=None)
 @given(st.one_of(open_curves, closed_curves), st.floats(0.1, 0.5))
 def test_invariants_with_smoothing(curve, eps_hat):
     check_invariants(BASE, adapt(BASE, curve, eps_hat), eps_hat, smoothed=True)

@@ -511,12 +511,13 @@ def _local(p, t, nv0, T0, TE0, cut_e):
 
 
 def _same_side(la, lb):
-    """Whether local nodes la, lb lie on one local edge (so an edge piece joins them)."""
-    def side(n):
+    """Whether local nodes la, lb lie on one local edge (so an edge piece joins them).
+
+    Vertex n lies on local edges n and n + 2 (mod 3), new node 3 + k on edge k.
+    """
+    def sides(n):
         return {n, (n + 2) % 3} if n < 3 else {n - 3}
-    sa = side(la) if la >= 3 else {la, (la + 2) % 3}
-    sb = side(lb) if lb >= 3 else {lb, (lb + 2) % 3}
-    return bool(sa & sb)
+    return bool(sides(la) & sides(lb))
 
 
 def _project_mid(Sc, m, closed, xp, xq, t0, t1):
