@@ -2,8 +2,12 @@
 run only under ``mpirun -n 2`` (``make test`` does both)."""
 
 import gc
+import os
 
-import pytest
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import pytest  # noqa: E402
 from mpi4py import MPI
 from petsc4py import PETSc
 

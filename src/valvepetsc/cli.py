@@ -8,7 +8,12 @@ one line and exit with status 2.
 
 from __future__ import annotations
 
+import os
 import sys
+
+# one BLAS/OpenMP thread per process: MPI ranks are the parallelism (and MUMPS is faster so)
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 USAGE = """usage: valvepetsc run RUNFILE [--] [PETSc options]   run an experiment
        valvepetsc check RUNFILE                  validate a run file
@@ -33,11 +38,16 @@ def main(argv: list[str] | None = None) -> int:
     from valvepetsc.config import ConfigError
     from valvepetsc.mesh import MeshError
 
+    from valvepetsc.timestepping import StepFailure
+
     try:
         return _dispatch(cmd, own)
     except (ConfigError, MeshError) as e:
         print(f"valvepetsc: error: {e}", file=sys.stderr)
         return 2
+    except StepFailure as e:
+        print(f"valvepetsc: {e}", file=sys.stderr)
+        return 3
     except KeyboardInterrupt:
         print("valvepetsc: interrupted", file=sys.stderr)
         return 130
