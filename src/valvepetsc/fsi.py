@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from valvepetsc.cutcell.adapt import AdaptedMesh
+from valvepetsc.cutcell.curve import CutCellError
 from valvepetsc.fem import elements, q2, quadrature
 from valvepetsc.solidmesh import SolidMesh
 
@@ -47,13 +48,15 @@ class Coupling:
     def __init__(self, adapted: AdaptedMesh, solid: SolidMesh, side: str, free_end: bool = True):
         self.adapted = adapted
         self.chain_nodes = solid.part(side).nodes  # solid nodes along γ^s, 2m + 1
-        self.n_segments = (len(self.chain_nodes) - 1) // 2
         mesh = adapted.mesh
         self.vertices = np.asarray(adapted.gamma_f_vertices[0], dtype=np.int64)
         self.edges = np.asarray(adapted.gamma_f_edges[0], dtype=np.int64)
         sigma = np.asarray(adapted.gamma_f_segment[0], float) + np.asarray(adapted.gamma_f_s[0])
         self.sigma = sigma  # curve parameter of each chain vertex
         self.n_edges = len(self.edges)
+        if np.any(self.edges < 0):
+            raise CutCellError(f"γ^f has {int(np.sum(self.edges < 0))} break(s): no fluid edge "
+                               "joins two consecutive γ^f vertices")
         self.ends = None
         if free_end:
             for fe in adapted.free_ends:
@@ -70,13 +73,6 @@ class Coupling:
         a, b = self.vertices[:-1], self.vertices[1:]
         return np.column_stack([a, b, m.nv + self.edges])
 
-    def solid_points(self, xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Segment (ne, nq) and local coordinate s (ne, nq) on γ^s of edge points ``xi``."""
-        s0, s1 = self.sigma[:-1, None], self.sigma[1:, None]
-        sig = s0 + xi[None, :] * (s1 - s0)
-        seg = np.clip(np.floor(sig), 0, self.n_segments - 1).astype(np.int64)
-        return seg, sig - seg
-
     def blocks(self, layout, fluid_dirichlet: np.ndarray):
         """Coupling elements: dofs (ne, nd) and the constant matrices A (ne, nd, nd)."""
         mesh = self._mesh
@@ -87,7 +83,7 @@ class Coupling:
         X = np.concatenate([mesh.points, mesh.midpoints])[fn]  # (ne, 3, 2)
         tang = np.einsum("qa,ead->eqd", dN, X)
         ds = w[None, :] * np.linalg.norm(tang, axis=-1)  # (ne, nq)
-        seg, s = self.solid_points(xi)
+        seg, s = self.adapted.edge_places(0, xi)
         Ns, _ = q2.edge_tabulate(s.ravel())
         Ns = Ns.reshape(*s.shape, 3)
         lo = seg.min(axis=1)

@@ -128,20 +128,23 @@ class FSISimulation:
             nn, nc = self.solid.nn, self.solid.nc
             self.state = State(0, 0.0, self.solid.X.copy(), np.zeros(2 * nn), np.zeros(3 * nc),
                                np.zeros(len(self.contact_nodes)), None, None)
-        self.adapted = self._adapt(self.state.xs)
+        self.adapted = self._adapt(self.state.xs, initial=self.state.step == 0)
         if self.state.u is None:
             self.state.u = np.zeros((self.adapted.mesh.n_p2plus, 2))
             self.state.u_grid = np.zeros_like(self.state.u)
         self.last: dict = {}
 
     # -- steps of the algorithm -----------------------------------------------------------
-    def _adapt(self, xs: np.ndarray) -> AdaptedMesh:
-        """Cut the base mesh along γ^s(xs) (§4.1)."""
+    def _adapt(self, xs: np.ndarray, initial: bool = False) -> AdaptedMesh:
+        """Cut the base mesh along γ^s(xs) (§4.1).  A solid outside the fluid at the
+        start is a user error; in contact the coupled side may poke through a wall by
+        round-off, and that piece stays uncoupled."""
         curve = Curve(xs[self.solid.part(self.side).nodes])
         try:
-            return adapt(self.base, [curve], self.cfg.cutcell.eps_hat, self.smoothing)
+            return adapt(self.base, [curve], self.cfg.cutcell.eps_hat, self.smoothing,
+                         allow_outside=not initial)
         except CutCellError as e:
-            if self.state.step == 0:
+            if initial:
                 raise ConfigError(f"{self.cfg.path}: solid: {e}") from None
             raise
 
