@@ -34,13 +34,15 @@ class FluidTerm:
     rho, eta : density and dynamic viscosity (SI).
     dt : time step, or ``None`` for the steady equations.
     force : optional body force per volume, ``force(x) -> (…, 2)`` at points (…, 2).
-    degree : quadrature degree (8 integrates the convective term exactly on straight cells).
+    degree : quadrature degree.  6 (16 points) under-integrates the degree-8 convective
+        term of straight cells; against degree 8 (25 points) it changed DFG 2D-1's c_D,
+        c_L, Δp by < 1e-8 relative on two meshes (measured) and assembles 1.3–1.7× faster.
 
     The state at tⁿ is ``u_old`` and ``u_grid`` ((n_p2plus, 2) nodal arrays).
     """
 
     def __init__(self, mesh: TriMesh, layout, rho: float, eta: float, dt: float | None = None,
-                 force: Callable[[np.ndarray], np.ndarray] | None = None, degree: int = 8):
+                 force: Callable[[np.ndarray], np.ndarray] | None = None, degree: int = 6):
         self.mesh, self.layout = mesh, layout
         self.rho, self.eta = float(rho), float(eta)
         self.inv_dt = 0.0 if dt is None else 1.0 / float(dt)

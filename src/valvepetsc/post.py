@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Callable
 
 import numpy as np
@@ -45,10 +46,15 @@ def locate(mesh: TriMesh, points: np.ndarray, tol: float = 1e-10) -> tuple[np.nd
     Raises ``ValueError`` for a point outside the mesh.
     """
     points = np.asarray(points, dtype=float).reshape(-1, 2)
-    cells, ref, found = Locator(mesh.cell_coords()).locate(points, tol)
+    cells, ref, found = _locator(mesh).locate(points, tol)
     if not np.all(found):
         raise ValueError(f"point {points[~found][0].tolist()} is not inside the mesh")
     return cells, ref
+
+
+@lru_cache(maxsize=4)
+def _locator(mesh: TriMesh) -> Locator:
+    return Locator(mesh.cell_coords())
 
 
 def velocity_at(mesh: TriMesh, u: np.ndarray, points: np.ndarray) -> np.ndarray:
