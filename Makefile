@@ -17,7 +17,7 @@ export NUMBA_CACHE_DIR := $(CURDIR)/.numba_cache
 MPIRUN := mpirun -n 2
 PETSC_OPTIONS_ARG ?=
 
-.PHONY: help install run test test-serial test-mpi bench dfg-2d1 dfg-2d2 lint clean
+.PHONY: help install run test test-serial test-mpi bench dfg-2d1 dfg-2d2 slab-figures
 help:                       ## list the targets
 	@grep -E '^[a-z0-9-]+:.*##' $(MAKEFILE_LIST) | sed 's/:.*##/\t/'
 
@@ -43,9 +43,13 @@ $(VENV)/.pip-done: $(VENV)/.apt-done pyproject.toml
 
 install: $(VENV)/.pip-done  ## apt + venv + pip (skipped when done)
 
-DEFAULT_RUN := runs/dfg_2d1.toml
-run: install                ## the default experiment (make run RUN=runs/x.toml ARGS="-snes_monitor")
+DEFAULT_RUN := runs/slab_contact.toml
+run: install                ## the default experiment, 5.1 (make run RUN=runs/x.toml ARGS="-snes_monitor")
 	$(PY) -m valvepetsc run $(or $(RUN),$(DEFAULT_RUN)) $(ARGS)
+	@if [ -z "$(RUN)" ]; then $(PY) -m valvepetsc.figures out/slab_contact; fi
+
+slab-figures: install       ## Figs. 8-10 and the history of the last 5.1 run (out/slab_contact/figures)
+	$(PY) -m valvepetsc.figures out/slab_contact
 
 test: test-serial test-mpi  ## all tests: serial, then the mpi ones under mpirun -n 2
 
@@ -61,8 +65,10 @@ dfg-2d1: install            ## DFG 2D-1 (steady, Re = 20) with errors against th
 dfg-2d2: install            ## DFG 2D-2 (Re = 100, periodic): Strouhal, max drag/lift
 	$(PY) -m valvepetsc run runs/dfg_2d2.toml $(ARGS)
 
-bench: install              ## where the time goes: assemble / factorise / solve per Newton iteration
+bench: install              ## where the time goes: fluid Newton iterations, FSI steps (serial, 2 ranks)
 	$(PY) bench/bench_fluid.py
+	$(PY) bench/bench_step.py
+	$(MPIRUN) $(PY) bench/bench_step.py
 
 .PHONY: meshes
 meshes: $(VENV)/.pip-done  ## base fluid meshes (gmsh) → meshes/*.msh

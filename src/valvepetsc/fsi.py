@@ -1,7 +1,13 @@
 """Fluid–structure coupling by a Lagrange multiplier on γ^f (§2.2, §3 Eq. 14, §4.2, §4.4).
 
-λ^fsi is discontinuous P1 on every γ^f edge (2 nodes × 2 components, field ``lf``:
-dof ``4 e + 2 k + c`` of chain edge ``e``, end ``k``, component ``c``).  One coupling
+λ^fsi is discontinuous P1 on every γ^f edge (§4.2: 2 nodes × 2 components, field ``lf``:
+dof ``4 e + 2 k + c`` of chain edge ``e``, end ``k``, component ``c``), or, with
+``continuous=True``, continuous P1 along the chain (dof ``2 v + c`` of chain vertex
+``v``).  Why the option: against the P2 fluid trace, the discontinuous space has one
+mode per component that no fluid test function sees — slope C/h_e on every edge
+(∫ φ (ξ − ½) cancels between the two edges of each γ^f vertex, and vanishes for the
+midside function) — so only the solid controls it, and it shows as a saw-tooth in
+λ^fsi (measured on experiment 5.1).  The edge means are unaffected.  One coupling
 element per γ^f edge ties the fluid trace (3 nodes of the edge) to the solid velocity at
 the same material points of γ^s:
 
@@ -45,8 +51,10 @@ class Coupling:
     free_end : add the free-end point multiplier where γ^s ends inside a triangle.
     """
 
-    def __init__(self, adapted: AdaptedMesh, solid: SolidMesh, side: str, free_end: bool = True):
+    def __init__(self, adapted: AdaptedMesh, solid: SolidMesh, side: str, free_end: bool = True,
+                 continuous: bool = False):
         self.adapted = adapted
+        self.continuous = continuous
         self.chain_nodes = solid.part(side).nodes  # solid nodes along γ^s, 2m + 1
         mesh = adapted.mesh
         self.vertices = np.asarray(adapted.gamma_f_vertices[0], dtype=np.int64)
@@ -63,7 +71,8 @@ class Coupling:
                 if fe.curve == 0 and not fe.at_start and fe.triangle >= 0 and \
                         (fe.segment1 + fe.s1) - (fe.segment0 + fe.s0) > 1e-9:
                     self.ends = fe
-        self.size = 4 * self.n_edges + (2 if self.ends is not None else 0)
+        self.n_line = 2 * len(self.vertices) if continuous else 4 * self.n_edges
+        self.size = self.n_line + (2 if self.ends is not None else 0)
         self._mesh = mesh
 
     # -- geometry -----------------------------------------------------------------------
@@ -115,10 +124,18 @@ class Coupling:
         udofs = (layout.offset["uf"] + 2 * fn[:, :, None] + np.arange(2)).reshape(-1, nf)
         sdofs = np.where(snodes[:, :, None] >= 0, layout.offset["us"] + 2 * snodes[:, :, None]
                          + np.arange(2), -1).reshape(-1, ns)
-        ldofs = layout.offset["lf"] + 4 * np.arange(self.n_edges)[:, None] + np.arange(4)
+        stride = 2 if self.continuous else 4
+        ldofs = layout.offset["lf"] + stride * np.arange(self.n_edges)[:, None] + np.arange(4)
         dofs = np.hstack([udofs, sdofs, ldofs]).astype(np.int64)
         disabled = np.isin(udofs[:, [0, 1, 2, 3]], fluid_dirichlet)  # (ne, 4): (start, end) × c
-        return dofs, A, ldofs[disabled]
+        return dofs, A, np.unique(ldofs[disabled])
+
+    def edge_multipliers(self, lf: np.ndarray) -> np.ndarray:
+        """(ne, 2, 2) λ^fsi at the (start, end) of every chain edge, per component."""
+        if self.continuous:
+            v = lf[: self.n_line].reshape(-1, 2)
+            return np.stack([v[:-1], v[1:]], axis=1)
+        return lf[: self.n_line].reshape(-1, 2, 2)
 
     def end_block(self, layout, fluid_dirichlet: np.ndarray):
         """Free-end point constraint: dofs (1, 18), A (1, 18, 18), disabled λ dofs."""
@@ -140,7 +157,7 @@ class Coupling:
             A[0, 16 + c, 14 + c] = -1.0
         ud = (layout.offset["uf"] + 2 * nodes[:, None] + np.arange(2)).ravel()
         sd = layout.offset["us"] + 2 * tip + np.arange(2)
-        ld = layout.offset["lf"] + 4 * self.n_edges + np.arange(2)
+        ld = layout.offset["lf"] + self.n_line + np.arange(2)
         dofs = np.concatenate([ud, sd, ld])[None].astype(np.int64)
         carried = np.abs(phi[0]) > 1e-12
         disabled = [ld[c] for c in range(2)

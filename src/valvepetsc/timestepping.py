@@ -151,7 +151,8 @@ class FSISimulation:
     def _system(self, am: AdaptedMesh, st: State, dt: float, t: float):
         """Layout, terms and conditions of one step on M* (§4.5)."""
         cfg, mesh = self.cfg, am.mesh
-        coupling = Coupling(am, self.solid, self.side, cfg.cutcell.free_end) if cfg.cutcell.coupling else None
+        cc = cfg.cutcell
+        coupling = Coupling(am, self.solid, self.side, cc.free_end, cc.multiplier == "p1") if cc.coupling else None
         sizes = {**fluid_sizes(mesh), "us": 2 * self.solid.nn, "ps": 3 * self.solid.nc,
                  "lf": coupling.size if coupling else 0, "lc": len(self.contact_nodes)}
         layout = Layout(sizes, self.comm)
@@ -270,7 +271,7 @@ class FSISimulation:
                               {"velocity": us}, {"pressure": ps[:, 0]})
         cp = L["coupling"]
         if cp is not None and cp.n_edges:
-            lam = x[lay.field_slice("lf")][: 4 * cp.n_edges].reshape(-1, 2, 2)
+            lam = cp.edge_multipliers(x[lay.field_slice("lf")])
             pts = L["mesh"].points[cp.vertices]
             nodal = np.zeros((len(pts), 2))
             nodal[:-1] += 0.5 * lam[:, 0]
@@ -300,7 +301,7 @@ class FSISimulation:
             if cp is not None:
                 f["gamma_f"] = cp.vertices
                 f["sigma"] = cp.sigma
-                f["lambda"] = x[lay.field_slice("lf")][: 4 * cp.n_edges]
+                f["lambda"] = cp.edge_multipliers(x[lay.field_slice("lf")])
 
     def _write_checkpoint(self) -> None:
         if self.comm.rank != 0:

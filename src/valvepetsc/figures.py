@@ -1,0 +1,194 @@
+"""Figures of an FSI run in the manner of the paper's Figs. 8–10 (and the time history).
+
+    python -m valvepetsc.figures out/slab_contact [--window x0 x1]
+
+reads ``snapshots/*.h5`` and ``history.csv`` of a run folder and writes PNGs to
+``<run>/figures/``: streamlines with the solid (Fig. 8), pressure bands with the adapted
+mesh (Fig. 9), λ^fsi_x along the solid around the release (Fig. 10), and the history
+(tip position, contact force, pressure drop, leakage).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+
+import h5py
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.tri as mtri  # noqa: E402
+import numpy as np  # noqa: E402
+
+from valvepetsc.fem import elements  # noqa: E402
+
+
+def read_snapshot(path: Path) -> dict:
+    with h5py.File(path, "r") as f:
+        d = {k: f[k][()] for k in f if k != "mesh"}
+        d["mesh"] = {k: f["mesh"][k][()] for k in f["mesh"]}
+        d["t"] = float(f.attrs["t"])
+    return d
+
+
+def _linear_split(mesh: dict):
+    """P2 triangles split into 4 straight ones through the midside nodes: (points, tris)."""
+    nv = len(mesh["points"])
+    pts = np.concatenate([mesh["points"], mesh["midpoints"]])
+    T, E = mesh["triangles"], nv + mesh["tri_edges"]
+    tris = np.concatenate([np.column_stack([T[:, 0], E[:, 0], E[:, 2]]),
+                           np.column_stack([T[:, 1], E[:, 1], E[:, 0]]),
+                           np.column_stack([T[:, 2], E[:, 2], E[:, 1]]),
+                           E])
+    return pts, tris
+
+
+def _solid_outline(snap: dict) -> np.ndarray:
+    """Closed polygon of the solid's boundary (corner and mid-edge nodes) in its configuration."""
+    xs, quads = snap["xs"], snap["quads"]
+    edges = {}
+    for q in quads:
+        for a, m, b in ((q[0], q[4], q[1]), (q[1], q[5], q[2]), (q[2], q[6], q[3]), (q[3], q[7], q[0])):
+            key = (min(a, b), max(a, b))
+            edges[key] = None if key in edges else (a, m, b)
+    nxt = {a: (m, b) for a, m, b in (e for e in edges.values() if e is not None)}
+    start = next(iter(nxt))
+    loop, v = [start], start
+    while True:
+        m, v = nxt[v]
+        loop += [m, v]
+        if v == start:
+            break
+    return xs[loop]
+
+
+def _pressure_bands(snap: dict):
+    """Discontinuous triangulation (3 own vertices per triangle) and P1disc vertex values."""
+    m = snap["mesh"]
+    P = m["points"][m["triangles"]]  # (nt, 3, 2)
+    xc, h = elements.p1disc_scale(P)
+    vals = np.einsum("tqm,tm->tq", elements.p1disc(P, xc, h), snap["p"])
+    tri = mtri.Triangulation(P[..., 0].ravel(), P[..., 1].ravel(), np.arange(3 * len(P)).reshape(-1, 3))
+    return tri, vals.ravel()
+
+
+def fig_streamlines(snaps, window, out: Path) -> None:
+    """Fig. 8: streamlines and the solid at the snapshot times."""
+    fig, axes = plt.subplots(len(snaps), 1, figsize=(9, 2.2 * len(snaps)), squeeze=False)
+    for ax, s in zip(axes[:, 0], snaps):
+        pts, tris = _linear_split(s["mesh"])
+        tri = mtri.Triangulation(pts[:, 0], pts[:, 1], tris)
+        u = s["u"][: len(pts)]
+        y0, y1 = pts[:, 1].min(), pts[:, 1].max()
+        X, Y = np.meshgrid(np.linspace(*window, 400), np.linspace(y0, y1, 80))
+        U = mtri.LinearTriInterpolator(tri, u[:, 0])(X, Y)
+        V = mtri.LinearTriInterpolator(tri, u[:, 1])(X, Y)
+        ax.streamplot(X, Y, U.filled(0), V.filled(0), density=(3.0, 1.2), linewidth=0.6,
+                      color=np.hypot(U, V).filled(0), cmap="viridis", arrowsize=0.6)
+        ax.fill(*_solid_outline(s).T, color="k")
+        ax.set_xlim(*window)
+        ax.set_ylim(y0, y1)
+        ax.set_aspect("equal")
+        ax.set_title(f"t/T = {s['t']:.4g}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out, dpi=150)
+    plt.close(fig)
+
+
+def fig_pressure(snaps, window, out: Path) -> None:
+    """Fig. 9: pressure bands (discontinuous across γ^f) with the adapted mesh."""
+    fig, axes = plt.subplots(len(snaps), 1, figsize=(9, 2.2 * len(snaps)), squeeze=False)
+    for ax, s in zip(axes[:, 0], snaps):
+        tri, vals = _pressure_bands(s)
+        inside = (tri.x > window[0] - 0.01) & (tri.x < window[1] + 0.01)
+        lo, hi = np.percentile(vals[inside], [1, 99])
+        c = ax.tricontourf(tri, np.clip(vals, lo, hi), levels=np.linspace(lo, hi, 16), cmap="coolwarm")
+        m = s["mesh"]
+        ax.triplot(mtri.Triangulation(m["points"][:, 0], m["points"][:, 1], m["triangles"]),
+                   color="k", lw=0.15)
+        ax.plot(*_solid_outline(s).T, color="k", lw=1.0)
+        ax.set_xlim(*window)
+        ax.set_ylim(m["points"][:, 1].min(), m["points"][:, 1].max())
+        ax.set_aspect("equal")
+        ax.set_title(f"t/T = {s['t']:.4g}  (pressure, Pa)", fontsize=9)
+        fig.colorbar(c, ax=ax, fraction=0.02)
+    fig.tight_layout()
+    fig.savefig(out, dpi=150)
+    plt.close(fig)
+
+
+def fig_multiplier(snaps, out: Path) -> None:
+    """Fig. 10: λ^fsi_x along the solid (curve parameter) at the snapshot times."""
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for s in snaps:
+        if "lambda" not in s:
+            continue
+        lam = s["lambda"]  # (edge, end, component)
+        sig = s["sigma"] / max(s["sigma"].max(), 1e-300)
+        ax.plot(np.column_stack([sig[:-1], sig[1:]]).ravel(), lam[:, :, 0].ravel(),
+                label=f"t/T = {s['t']:.4g}")
+    ax.set_xlabel("position along the solid (attachment → tip)")
+    ax.set_ylabel("λ$^{fsi}_x$ (Pa)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=150)
+    plt.close(fig)
+
+
+def read_history(path: Path) -> dict[str, np.ndarray]:
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+
+
+def fig_history(h: dict, out: Path) -> None:
+    """Tip position, contact force, pressure drop and leakage over the run."""
+    fig, axes = plt.subplots(4, 1, figsize=(7, 9), sharex=True)
+    t = h["t"]
+    axes[0].plot(t, h["tip_x"] * 100, label="tip x")
+    axes[0].plot(t, h["tip_y"] * 100, label="tip y")
+    axes[0].set_ylabel("cm")
+    axes[0].legend(fontsize=8)
+    axes[1].plot(t, h["contact_force"])
+    axes[1].set_ylabel("contact force (N/m)")
+    axes[2].plot(t, h["dp"], label="p(upstream) − p(downstream)")
+    axes[2].plot(t, h["p_tip_min"], label="min p near the tip", lw=0.8)
+    axes[2].set_ylabel("Pa")
+    axes[2].legend(fontsize=8)
+    axes[3].plot(t, np.abs(h["leak"]) / np.maximum(np.abs(h["q_in"]), 1e-300))
+    axes[3].set_yscale("log")
+    axes[3].set_ylabel("|leak| / inflow")
+    axes[3].set_xlabel("t (s)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out, dpi=150)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run_dir", type=Path)
+    ap.add_argument("--window", type=float, nargs=2, default=(0.07, 0.15), help="x range (m)")
+    ap.add_argument("--times", type=float, nargs="*", default=(0.1, 0.12, 0.3, 0.59))
+    ap.add_argument("--release", type=float, nargs="*", default=(0.1165, 0.1175, 0.1185, 0.12))
+    a = ap.parse_args(argv)
+    out = a.run_dir / "figures"
+    out.mkdir(parents=True, exist_ok=True)
+    snaps = {round(s["t"], 6): s for s in map(read_snapshot, sorted((a.run_dir / "snapshots").glob("*.h5")))}
+    pick = lambda ts: [snaps[round(t, 6)] for t in ts if round(t, 6) in snaps]  # noqa: E731
+    if pick(a.times):
+        fig_streamlines(pick(a.times), a.window, out / "fig8_streamlines.png")
+        fig_pressure(pick(a.times), a.window, out / "fig9_pressure.png")
+    if pick(a.release):
+        fig_multiplier(pick(a.release), out / "fig10_lambda_x.png")
+    if (a.run_dir / "history.csv").is_file():
+        fig_history(read_history(a.run_dir / "history.csv"), out / "history.png")
+    print(f"figures in {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
