@@ -1,15 +1,17 @@
 """Cut-cell adapter (§4.1.1–4.1.3, §4.2): invariants, Fig. 4, the §5.1 counts, bad input."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from valvepetsc.cutcell import Curve, CutCellError, SmoothingOptions, adapt
 from valvepetsc.cutcell.adapt import _JAC_X, JACOBIAN_FLOOR
-from valvepetsc.cutcell.intersect import NODE, NODE_LOCKED, NODE_SHAPE, NODE_WALL
+from valvepetsc.cutcell.intersect import NEAR_TOL, NODE, NODE_LOCKED, NODE_SHAPE, NODE_WALL
 from valvepetsc.fem.elements import geometry_jacobian
-from valvepetsc.cutcell.testing import closed_curve, open_curve, rect_mesh
+from valvepetsc.cutcell.testing import closed_curve, leaflet_to_wall, open_curve, rect_mesh
 
 # every adapted triangle keeps at least this fraction of its base (parent) triangle's
 # area; the ε̂ shifts are limited to 10 % (min_area_ratio), new nodes lie at ε ≥ ε̂ or
@@ -239,6 +241,86 @@ def test_contact_tip_on_wall_slides_along_it():
         bottom = m.edges[m.edge_tags == m.tag("bottom")]
         assert np.all(m.points[bottom.ravel(), 1] == 0.0)
         assert am.free_ends == ()
+
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+# the tip on the wall up to round-off, on either side (contact)
+WALL_OFFSETS = [0.0, 1e-27, -1e-27, 1e-15, -1e-15]
+
+
+def check_tip_on_wall(am, axis=1, wall=0.0):
+    """γ^f runs to the curve end, its last vertex on the wall x[axis] = wall, no free end."""
+    c = am.curves[0]
+    assert am.n_chain_breaks == 0 and am.chord_misses == 0
+    assert am.gamma_f_segment[0][-1] == c.n_segments - 1
+    assert am.gamma_f_s[0][-1] == 1.0
+    last = am.gamma_f_vertices[0][-1]
+    assert am.mesh.points[last, axis] == wall
+    # the end itself, or a vertex within NEAR_TOL of it taken as the end
+    wall_edges = am.base.edges[am.base.edge_tags > 0]
+    h = np.linalg.norm(np.diff(am.base.points[wall_edges], axis=1), axis=2).max()
+    assert np.linalg.norm(am.mesh.points[last] - c.nodes[-1]) <= NEAR_TOL * h
+    assert not [f for f in am.free_ends if not f.at_start]
+    assert np.all(am.gamma_f_edges[0] >= 0)
+
+
+@pytest.mark.parametrize("dy", [None] + WALL_OFFSETS)
+def test_contact_tip_on_axis_saved_curve(dy):
+    """FSI step with the tip sliding on the axis (tip y = 9.3e-27): γ^f used to stop at
+    segment 19, s = 0.07, leaving 0.9 mm of leaflet as a free end the fluid leaked through."""
+    pytest.importorskip("gmsh")
+    from valvepetsc.cutcell.figure import slab_base
+
+    nodes = np.load(DATA / "curve_tip_on_axis.npy")
+    if dy is not None:  # None: as saved, y = 9.3e-27
+        nodes[-1, 1] = dy
+    base = slab_base()
+    am = adapt(base, Curve(nodes), 0.2, SmoothingOptions(layers=2), allow_outside=True)
+    check_tip_on_wall(am)
+    m = am.mesh
+    assert np.all(m.points[m.edges[m.edge_tags == m.tag("axis")].ravel(), 1] == 0.0)
+
+
+SLAB = rect_mesh(40, 8, lx=0.1, ly=0.02, jitter=0.25, seed=1)
+SLAB_WALL_X = np.sort(SLAB.points[SLAB.points[:, 1] == 0.0, 0])
+
+
+@FAST
+@given(st.floats(0.03, 0.07), st.floats(-0.012, 0.012), st.booleans(), st.floats(-0.5, 0.5),
+       st.one_of(st.floats(1e-4, 0.02), st.floats(0.02, 1.5)), st.integers(6, 30),
+       st.sampled_from(WALL_OFFSETS), st.sampled_from([0.05, 0.2, 0.5]))
+def test_contact_tip_on_wall_reaches_it(x0, dx, at_vertex, bend, end_angle, n_seg, dy, eps_hat):
+    """Random leaflet-like curves with the tip on the bottom wall (y = 0, ±1e-27, ±1e-15),
+    also exactly at a wall vertex and with a last segment nearly tangent to the wall."""
+    xt = x0 + dx
+    if at_vertex:
+        xt = SLAB_WALL_X[np.argmin(np.abs(SLAB_WALL_X - xt))]
+    c = leaflet_to_wall((x0, 0.02), (xt, 0.0), bend, end_angle, n_seg)
+    assume(np.all(c.nodes[:-1, 1] > 0.0) and np.all(c.nodes[:, 1] <= 0.02))
+    assume(not c.self_intersects())
+    nodes = c.nodes.copy()
+    nodes[-1, 1] = dy
+    am = adapt(SLAB, Curve(nodes), eps_hat, SmoothingOptions(layers=2), allow_outside=True)
+    check_tip_on_wall(am)
+    m = am.mesh
+    cnt = np.bincount(m.tri_edges.ravel(), minlength=m.ne)
+    assert set(np.unique(cnt)) <= {1, 2}
+    assert np.all(areas(m) > 0)
+    assert areas(m).sum() == pytest.approx(areas(SLAB).sum(), rel=1e-12)
+    assert np.all(m.points[m.edges[m.edge_tags == m.tag("bottom")].ravel(), 1] == 0.0)
+
+
+def test_contact_tip_at_a_corner():
+    """Tip on the axis next to the inlet corner, at the corner, and on the inlet wall."""
+    base = rect_mesh(16, 8, lx=1.0, ly=0.5)
+    for tip, axis in (([1e-3, 1e-27], 1), ([0.0, 0.0], 1), ([-1e-27, 1e-27], 1),
+                      ([0.0, 0.0], 0), ([-1e-27, 1e-27], 0), ([1e-27, 0.1], 0)):
+        c = Curve.from_polyline(np.linspace([0.3, 0.5], tip, 9))
+        am = adapt(base, c, 0.2, smoothing=None, allow_outside=True)
+        check_tip_on_wall(am, axis)
+        x = am.mesh.points[am.gamma_f_vertices[0][-1]]
+        assert np.allclose(x, tip, rtol=0, atol=1e-15)
+        check_invariants(base, am, 0.2, smoothed=False)
 
 
 def test_curve_along_a_wall_uses_wall_edges():

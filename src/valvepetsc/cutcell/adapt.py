@@ -263,6 +263,10 @@ def adapt(
     seg_curve = np.concatenate([np.full(c.n_segments, i) for i, c in enumerate(curves)])
     seg_off = np.concatenate([[0], np.cumsum([c.n_segments for c in curves])])
     sbox = _segment_bboxes(S)
+    # places of the open-curve ends (a tip in contact lies on a wall edge)
+    end_g = np.array([g for i, c in enumerate(curves) if not c.closed
+                      for g in (seg_off[i], seg_off[i + 1] - 1)], dtype=np.int64)
+    end_s = np.tile([0.0, 1.0], len(end_g) // 2)
 
     # ε̂ rule: shifts in place on P
     P = base.points.copy()
@@ -270,7 +274,7 @@ def adapt(
     on_s = np.zeros(nv0)
     cut, tt, sg, ss, action, rec_e, rec_v, rec_t = apply_eps_rule(
         P, T0, E0, S, sbox, eps_hat, bd.vkind, bd.ebound, bd.tptr, bd.tidx, bd.area2,
-        float(min_area_ratio), on_seg, on_s, int(max_pass),
+        float(min_area_ratio), on_seg, on_s, int(max_pass), end_g, end_s,
     )
     # vertex hits: snap interior ones exactly onto γ^s
     hit = np.flatnonzero(on_seg >= 0)

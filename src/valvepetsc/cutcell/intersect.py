@@ -9,6 +9,13 @@ Our reading of the rule, made robust and deterministic:
   γ^s if interior) and counts as moved.  An intersection within ``1e-3`` of an end that
   already lies on γ^s is dropped: the curve grazes that vertex and recrosses the edge
   below the mesh's resolution (a second intersection of the edge; we take the vertex).
+* An end of an open curve lying on a wall edge (within ``END_TOL`` of its length, on
+  either side: the tip in contact, the wall line at round-off) is an intersection of
+  that edge at the curve end, as if the curve crossed the wall there.  γ^s points within
+  ``NEAR_TOL`` (of the wall edge length) of such an end are that end: wall crossings
+  there are dropped, a vertex hit there takes the end's place.  Without this, a tip
+  1e-27 inside the wall has no root (its box misses the wall) and γ^f stops one element
+  short of it, an uncoupled free end the fluid leaks through.
 * The collinear case (a segment on the edge's line, e.g. γ^s along a wall): edge ends on
   the segment are vertex hits, segment ends inside the edge are intersections, and an
   edge with both ends on γ^s is not cut (it is a γ^f edge).
@@ -41,14 +48,69 @@ T_TOL = 1e-9  # relative distance along an edge that counts as its end vertex
 # an intersection this close (relative) to an end already on γ^s is that end: the curve
 # grazes the vertex and crosses back below the mesh's resolution ("take one")
 NEAR_TOL = 1e-3
+# a curve end this close (relative to the edge length) to a wall edge's line lies on it
+END_TOL = 1e-9
 
 
 @njit(cache=True)
-def edge_cuts(P, E, S, sbox, on_seg, on_s):
+def _end_hits(P, E, S, ebound, end_g, end_s):
+    """Open-curve ends lying on wall edges (within ``END_TOL``, on either side).
+
+    Returns per edge the end on it (−1 none) and its t; per end its point and the
+    squared radius (``NEAR_TOL`` × its longest wall edge)² within which a γ^s point is
+    that end (0 for an end on no wall edge).
+    """
+    ne = E.shape[0]
+    K = end_g.shape[0]
+    hit = np.full(ne, -1, dtype=np.int64)
+    ht = np.zeros(ne)
+    ex = np.empty(K)
+    ey = np.empty(K)
+    r2 = np.zeros(K)
+    for k in range(K):
+        px, py = _eval(S, end_g[k], end_s[k])
+        ex[k] = px
+        ey[k] = py
+        for e in range(ne):
+            if not ebound[e]:
+                continue
+            a = E[e, 0]
+            b = E[e, 1]
+            ax, ay = P[a, 0], P[a, 1]
+            dx = P[b, 0] - ax
+            dy = P[b, 1] - ay
+            L2 = dx * dx + dy * dy
+            t = ((px - ax) * dx + (py - ay) * dy) / L2
+            if t < -T_TOL or t > 1.0 + T_TOL:
+                continue
+            # signed distance to the edge line, relative to the edge length
+            if abs(dx * (py - ay) - dy * (px - ax)) > END_TOL * L2:
+                continue
+            r2[k] = max(r2[k], NEAR_TOL * NEAR_TOL * L2)
+            if hit[e] < 0:
+                hit[e] = k
+                ht[e] = min(1.0, max(0.0, t))
+    return hit, ht, ex, ey, r2
+
+
+@njit(cache=True)
+def _near_end(px, py, ex, ey, r2):
+    """The open-curve end on a wall that the point (px, py) is, or −1."""
+    for k in range(ex.shape[0]):
+        if r2[k] > 0.0 and (px - ex[k]) ** 2 + (py - ey[k]) ** 2 <= r2[k]:
+            return k
+    return -1
+
+
+@njit(cache=True)
+def edge_cuts(P, E, S, sbox, on_seg, on_s, ebound, end_g, end_s):
     """First intersection of every edge with γ^s away from its ends.
 
     Vertex hits (intersections at an edge end) are recorded in ``on_seg``/``on_s``
-    (in place) instead.  Returns cut (ne,) bool, t (ne,), seg (ne,), s (ne,).
+    (in place) instead.  ``end_g``, ``end_s`` (k,) are the places of the open-curve
+    ends; those on a wall edge (``ebound``) are intersections of it, and γ^s points
+    next to them are taken as the end.  Returns cut (ne,) bool, t (ne,), seg (ne,),
+    s (ne,).
     """
     ne = E.shape[0]
     M = S.shape[0]
@@ -58,6 +120,16 @@ def edge_cuts(P, E, S, sbox, on_seg, on_s):
     ss = np.zeros(ne)
     best = np.full(ne, 1e300)
     along = np.zeros(ne, dtype=np.bool_)
+    # curve ends on wall edges: vertex hits first, so the end's own place wins
+    hit, ht, ex, ey, r2 = _end_hits(P, E, S, ebound, end_g, end_s)
+    for e in range(ne):
+        k = hit[e]
+        if k < 0:
+            continue
+        v = E[e, 0] if ht[e] <= T_TOL else (E[e, 1] if ht[e] >= 1.0 - T_TOL else -1)
+        if v >= 0 and on_seg[v] < 0:
+            on_seg[v] = end_g[k]
+            on_s[v] = end_s[k]
     for g in range(M):
         x0, y0, x1, y1 = sbox[g, 0], sbox[g, 1], sbox[g, 2], sbox[g, 3]
         for e in range(ne):
@@ -77,8 +149,9 @@ def edge_cuts(P, E, S, sbox, on_seg, on_s):
                 for v in (a, b):
                     s, px, py, d2 = _closest_on_segment(S, g, P[v, 0], P[v, 1])
                     if np.sqrt(d2) <= T_TOL * L and on_seg[v] < 0:
-                        on_seg[v] = g
-                        on_s[v] = s
+                        k = _near_end(px, py, ex, ey, r2)
+                        on_seg[v] = g if k < 0 else end_g[k]
+                        on_s[v] = s if k < 0 else end_s[k]
                 for i in range(2):
                     s = float(i)
                     px, py = _eval(S, g, s)
@@ -96,15 +169,14 @@ def edge_cuts(P, E, S, sbox, on_seg, on_s):
                 t = ((px - ax) * dx + (py - ay) * dy) / L2
                 if t < -T_TOL or t > 1.0 + T_TOL:
                     continue
-                if t <= T_TOL:
-                    if on_seg[a] < 0:
-                        on_seg[a] = g
-                        on_s[a] = s
-                    continue
-                if t >= 1.0 - T_TOL:
-                    if on_seg[b] < 0:
-                        on_seg[b] = g
-                        on_s[b] = s
+                k = _near_end(px, py, ex, ey, r2)
+                if k >= 0 and ebound[e]:
+                    continue  # a wall crossing at a curve end on the wall: that end
+                if t <= T_TOL or t >= 1.0 - T_TOL:
+                    v = a if t <= T_TOL else b
+                    if on_seg[v] < 0:
+                        on_seg[v] = g if k < 0 else end_g[k]
+                        on_s[v] = s if k < 0 else end_s[k]
                     continue
                 if (t < NEAR_TOL and on_seg[a] >= 0) or (t > 1.0 - NEAR_TOL and on_seg[b] >= 0):
                     continue
@@ -114,6 +186,23 @@ def edge_cuts(P, E, S, sbox, on_seg, on_s):
                     tt[e] = t
                     sg[e] = g
                     ss[e] = s
+    # the curve ends on wall edges, unless another crossing comes first along the curve
+    # or a vertex next to the end already lies on γ^s (taken as the end, see above)
+    for e in range(ne):
+        k = hit[e]
+        t = ht[e]
+        if k < 0 or t <= T_TOL or t >= 1.0 - T_TOL:
+            continue
+        a = E[e, 0]
+        b = E[e, 1]
+        if (t < NEAR_TOL and on_seg[a] >= 0) or (t > 1.0 - NEAR_TOL and on_seg[b] >= 0):
+            continue
+        if end_g[k] + end_s[k] < best[e]:
+            best[e] = end_g[k] + end_s[k]
+            cut[e] = True
+            tt[e] = t
+            sg[e] = end_g[k]
+            ss[e] = end_s[k]
     # an edge running along γ^s between two of its points is not cut (it is γ^f)
     for e in range(ne):
         if cut[e] and along[e] and on_seg[E[e, 0]] >= 0 and on_seg[E[e, 1]] >= 0:
@@ -156,8 +245,10 @@ def _block_reason(P, T, E, S, v2t_ptr, v2t_idx, area0, vkind, ebound, on_seg, e,
 
 @njit(cache=True)
 def apply_eps_rule(P, T, E, S, sbox, eps_hat, vkind, ebound, v2t_ptr, v2t_idx, area0,
-                   min_ratio, on_seg, on_s, max_pass):
+                   min_ratio, on_seg, on_s, max_pass, end_g, end_s):
     """Shift vertices onto γ^s by the ε̂ rule (in place on P, on_seg, on_s).
+
+    ``end_g``, ``end_s`` : places of the open-curve ends (see :func:`edge_cuts`).
 
     Returns the final cuts (cut, t, seg, s, action per edge) and the shift records
     (edge, vertex, ε) in the order made.
@@ -168,7 +259,7 @@ def apply_eps_rule(P, T, E, S, sbox, eps_hat, vkind, ebound, v2t_ptr, v2t_idx, a
     rec_v = np.empty(nv, dtype=np.int64)
     rec_t = np.empty(nv)
     nrec = 0
-    cut, tt, sg, ss = edge_cuts(P, E, S, sbox, on_seg, on_s)
+    cut, tt, sg, ss = edge_cuts(P, E, S, sbox, on_seg, on_s, ebound, end_g, end_s)
     for _ in range(max_pass):
         key = np.full(ne, 2.0)
         for e in range(ne):
@@ -208,7 +299,7 @@ def apply_eps_rule(P, T, E, S, sbox, eps_hat, vkind, ebound, v2t_ptr, v2t_idx, a
             nmoved += 1
         if nmoved == 0:
             break
-        cut, tt, sg, ss = edge_cuts(P, E, S, sbox, on_seg, on_s)
+        cut, tt, sg, ss = edge_cuts(P, E, S, sbox, on_seg, on_s, ebound, end_g, end_s)
     action = np.full(ne, -1, dtype=np.int64)
     for e in range(ne):
         if not cut[e]:

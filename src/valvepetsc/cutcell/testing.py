@@ -55,3 +55,23 @@ def closed_curve(centre, radius: float, delta: float, waves: int, phase: float,
     nodes = np.column_stack([centre[0] + r * np.cos(th), centre[1] + aspect * r * np.sin(th)])
     nodes[-1] = nodes[0]
     return Curve(nodes, closed=True)
+
+
+def leaflet_to_wall(top, tip, bend: float, end_angle: float, n_seg: int) -> Curve:
+    """Leaflet-like curve from ``top`` down to ``tip`` on a wall, as in contact.
+
+    Cubic Hermite path: leaves ``top`` heading down (tilted by ``bend``) and meets the
+    tip at ``end_angle`` (radians) to the horizontal, so small angles give a last
+    segment nearly tangent to a bottom wall.  The last node is exactly ``tip``.
+    """
+    p0, p1 = np.asarray(top, float), np.asarray(tip, float)
+    L = np.linalg.norm(p1 - p0)
+    t0 = np.array([bend, -1.0]) / np.hypot(bend, 1.0)
+    sx = 1.0 if p1[0] <= p0[0] else -1.0  # arrive moving away from the attachment
+    t1 = np.array([-sx * np.cos(end_angle), -np.sin(end_angle)])
+    u = np.linspace(0.0, 1.0, 2 * n_seg + 1)[:, None]
+    h00, h10 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u
+    h01, h11 = -2 * u**3 + 3 * u**2, u**3 - u**2
+    nodes = h00 * p0 + h10 * L * t0 + h01 * p1 + h11 * L * t1
+    nodes[-1] = p1
+    return Curve(nodes, closed=False)
