@@ -76,7 +76,7 @@ meshes: $(VENV)/.pip-done  ## base fluid meshes (gmsh) → meshes/*.msh
 
 .PHONY: solid-demo
 solid-demo: install         ## standalone solid + rigid contact (leaflet tip onto the axis and back) → out/solid_demo/solid.xdmf
-	$(PY) -m valvepetsc.solid runs/solid_demo.toml $(ARGS)
+	$(PY) -m valvepetsc run runs/solid_demo.toml $(ARGS)
 
 .PHONY: adapt-figure bench-adapt
 adapt-figure: install       ## §5.1 mesh cut along the leaflet (ε̂ 0.2 and 0.5) → out/figures/adapt_slab.png

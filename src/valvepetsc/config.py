@@ -4,6 +4,9 @@ run file is ever evaluated as code.
 A quantity is a bare number (SI) or a string ``"<number> <unit>"`` with a unit from
 :data:`UNITS` of the right dimension.  Unknown keys, unknown units, wrong dimensions
 and out-of-range values raise :class:`ConfigError` naming the file and the key.
+
+``experiment`` is ``fluid`` (default), ``fsi`` or ``solid``; a ``solid`` run file has no
+fluid: its ``[mesh]`` is a straight strip and its settings go to :class:`SolidCase`.
 """
 
 from __future__ import annotations
@@ -284,9 +287,10 @@ class Run:
     checkpoint: Checkpoint = Checkpoint()
     probes: Mapping[str, tuple] = field(default_factory=dict)
     snapshots: tuple[float, ...] = ()
+    solid_case: SolidCase | None = None  # experiment "solid" (then mesh and fluid are None)
 
 
-EXPERIMENTS = ("fluid", "fsi")
+EXPERIMENTS = ("fluid", "fsi", "solid")
 
 
 def _point(v: Any, where: str) -> tuple[float, float]:
@@ -353,6 +357,203 @@ def _bc(v: Any, where: str) -> BC:
     return bc
 
 
+# ---------------------------------------------------------------------------------------
+# The standalone solid experiment: a strip under loads and rigid contact, load stepping
+
+
+STRIP_SIDES = ("left", "right", "centre")
+RIGID_BODIES = ("line", "half_plane", "circle")
+
+
+@dataclass(frozen=True)
+class Strip:
+    """Straight Q2 strip whose reference line runs from ``p0`` to ``p1``, lying to the
+    ``side`` of p0 → p1 (:func:`valvepetsc.solidmesh.strip`; parts ``attachment``,
+    ``tip``, ``left``, ``right``)."""
+
+    p0: tuple[float, float]
+    p1: tuple[float, float]
+    thickness: float
+    n_along: int = 20
+    n_across: int = 2
+    side: str = "left"
+
+
+@dataclass(frozen=True)
+class Clamp:
+    """u_s = 0 on ``parts`` for the displacement ``components`` (0: x, 1: y) (Eq. 20)."""
+
+    parts: tuple[str, ...]
+    components: tuple[int, ...] = (0, 1)
+
+
+@dataclass(frozen=True)
+class SolidLoad:
+    """A load on boundary part ``part``, × the load factor.
+
+    kind ``pressure``: follower pressure ``value`` (Pa, > 0 pushes into the solid);
+    ``traction``: dead traction ``value`` = (t_x, t_y) per reference length (Pa).
+    """
+
+    kind: str
+    part: str
+    value: float | tuple[float, float]
+
+
+@dataclass(frozen=True)
+class LineBody:
+    """Rigid straight wall through ``p0`` and ``p1``; the solid stays on ``side`` of p0 → p1."""
+
+    p0: tuple[float, float]
+    p1: tuple[float, float]
+    side: str = "left"
+
+
+@dataclass(frozen=True)
+class HalfPlaneBody:
+    """Rigid half-plane through ``point``; ``normal`` points into the solid's side."""
+
+    point: tuple[float, float]
+    normal: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class CircleBody:
+    """Rigid disc (solid outside) or, with ``inside``, rigid exterior (solid inside)."""
+
+    centre: tuple[float, float]
+    radius: float
+    inside: bool = False
+
+
+@dataclass(frozen=True)
+class SolidContact:
+    """Rigid ``body`` against the nodes of ``parts`` (γ^c, §4.3); ``c``: complementarity
+    scaling (Pa), default G."""
+
+    parts: tuple[str, ...]
+    body: LineBody | HalfPlaneBody | CircleBody
+    c: float | None = None
+
+
+@dataclass(frozen=True)
+class SolidCase:
+    """The ``solid`` experiment: a neo-Hookean strip (shear modulus ``G``) with clamps,
+    loads and rigid contacts, loaded quasi-statically (Eq. 4) in ``up`` steps to the full
+    loads and ``down`` steps back to none."""
+
+    strip: Strip
+    G: float
+    clamps: tuple[Clamp, ...] = ()
+    loads: tuple[SolidLoad, ...] = ()
+    contacts: tuple[SolidContact, ...] = ()
+    up: int = 10
+    down: int = 0
+
+
+def _count(t: _Table, key: str, default: int, minimum: int) -> int:
+    v = t.get(key, default, int)
+    if isinstance(v, bool) or v < minimum:
+        raise ConfigError(f"{t.where}.{key}: must be an integer ≥ {minimum}, got {v!r}")
+    return v
+
+
+def _parts(t: _Table, key: str) -> tuple[str, ...]:
+    v = t.get(key, kind=list)
+    if not v or not all(isinstance(p, str) for p in v):
+        raise ConfigError(f"{t.where}.{key}: expected a non-empty list of part names")
+    return tuple(v)
+
+
+def _tables(top: _Table, key: str) -> list[_Table]:
+    """The entries of an array of tables ``[[key]]``."""
+    return [_Table(v, f"{top.where}.{key}[{i}]") for i, v in enumerate(top.get(key, [], list))]
+
+
+def _vector(v: Any, dim: str, where: str) -> tuple[float, float]:
+    if not isinstance(v, list) or len(v) != 2:
+        raise ConfigError(f"{where}: expected a vector [x, y]")
+    return tuple(quantity(c, dim, where) for c in v)
+
+
+def _strip(t: _Table) -> Strip:
+    s = Strip(_point(t.get("p0"), f"{t.where}.p0"), _point(t.get("p1"), f"{t.where}.p1"),
+              t.q("thickness", "length", positive=True), _count(t, "n_along", 20, 1),
+              _count(t, "n_across", 2, 1), t.get("side", "left", str))
+    if s.side not in STRIP_SIDES:
+        raise ConfigError(f"{t.where}.side: unknown '{s.side}' (use {', '.join(STRIP_SIDES)})")
+    if s.p0 == s.p1:
+        raise ConfigError(f"{t.where}: p0 and p1 must differ")
+    t.done()
+    return s
+
+
+def _clamp(t: _Table) -> Clamp:
+    comps = t.get("components", [0, 1], list)
+    if (not comps or len(set(comps)) != len(comps)
+            or not all(c in (0, 1) and not isinstance(c, bool) for c in comps)):
+        raise ConfigError(f"{t.where}.components: expected a list of 0 (x) and/or 1 (y)")
+    c = Clamp(_parts(t, "parts"), tuple(comps))
+    t.done()
+    return c
+
+
+def _load(t: _Table, kind: str) -> SolidLoad:
+    if kind == "pressure":
+        value = t.q("value", "pressure")
+    else:
+        value = _vector(t.get("value"), "pressure", f"{t.where}.value")
+    ld = SolidLoad(kind, t.get("part", kind=str), value)
+    t.done()
+    return ld
+
+
+def _rigid_body(t: _Table) -> LineBody | HalfPlaneBody | CircleBody:
+    kind = t.get("type", kind=str)
+    if kind == "line":
+        body = LineBody(_point(t.get("p0"), f"{t.where}.p0"), _point(t.get("p1"), f"{t.where}.p1"),
+                        t.get("side", "left", str))
+        if body.side not in ("left", "right"):
+            raise ConfigError(f"{t.where}.side: unknown '{body.side}' (use left, right)")
+        if body.p0 == body.p1:
+            raise ConfigError(f"{t.where}: p0 and p1 must differ")
+    elif kind == "half_plane":
+        body = HalfPlaneBody(_point(t.get("point"), f"{t.where}.point"),
+                             _vector(t.get("normal"), "1", f"{t.where}.normal"))
+        if not any(body.normal):
+            raise ConfigError(f"{t.where}.normal: must be a non-zero vector")
+    elif kind == "circle":
+        body = CircleBody(_point(t.get("centre"), f"{t.where}.centre"),
+                          t.q("radius", "length", positive=True), t.get("inside", False, bool))
+    else:
+        raise ConfigError(f"{t.where}.type: unknown rigid body '{kind}' (use {', '.join(RIGID_BODIES)})")
+    t.done()
+    return body
+
+
+def _solid_contact(t: _Table) -> SolidContact:
+    c = SolidContact(_parts(t, "parts"), _rigid_body(t.sub("body")),
+                     t.q("c", "pressure", None, positive=True))
+    t.done()
+    return c
+
+
+def _solid_case(top: _Table) -> SolidCase:
+    """Tables of a ``solid`` run file: ``[mesh]`` (the strip), ``[material]`` G,
+    ``[[clamp]]``, ``[[pressure]]``, ``[[traction]]``, ``[[contact]]``, ``[steps]``."""
+    strip = _strip(top.sub("mesh"))
+    m = top.sub("material")
+    G = m.q("G", "pressure", positive=True)
+    m.done()
+    clamps = tuple(_clamp(t) for t in _tables(top, "clamp"))
+    loads = tuple(_load(t, kind) for kind in ("pressure", "traction") for t in _tables(top, kind))
+    contacts = tuple(_solid_contact(t) for t in _tables(top, "contact"))
+    st = top.sub("steps", {})
+    up, down = _count(st, "up", 10, 1), _count(st, "down", 0, 0)
+    st.done()
+    return SolidCase(strip, G, clamps, loads, contacts, up, down)
+
+
 def load(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Run:
     """Read and validate a run file.  Raises :class:`ConfigError` on any mistake."""
     path = Path(path)
@@ -370,38 +571,43 @@ def load(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Run:
     if experiment not in EXPERIMENTS:
         raise ConfigError(f"{path}.experiment: unknown '{experiment}' (use {', '.join(EXPERIMENTS)})")
 
-    m = top.sub("mesh")
-    mesh = MeshSpec(Path(m.get("file", kind=str)), m.get("build", None, str),
-                    MappingProxyType(dict(m.get("params", {}, dict))))
-    m.done()
-
-    f = top.sub("fluid")
-    fluid = Fluid(f.q("rho", "density", positive=True), f.q("eta", "viscosity", positive=True))
-    f.done()
-
-    tt = top.sub("time", {})
-    steady = tt.get("steady", True, bool)
-    if steady:
-        time = Time(True)
+    extra = {}
+    if experiment == "solid":  # no fluid: [mesh] is the strip, loads replace [[bc]]
+        extra["solid_case"] = _solid_case(top)
+        mesh = fluid = None
+        time, bcs = Time(), ()
     else:
-        time = Time(False, tt.q("dt", "time", positive=True), tt.q("t_end", "time", positive=True),
-                    tt.get("scheme", "euler", str), tt.get("save_every", 1, int))
-        if time.scheme not in ("euler", "bdf2"):
-            raise ConfigError(f"{tt.where}.scheme: unknown '{time.scheme}' (use euler, bdf2)")
-        if time.save_every < 1:
-            raise ConfigError(f"{tt.where}.save_every: must be ≥ 1")
-    tt.done()
+        m = top.sub("mesh")
+        mesh = MeshSpec(Path(m.get("file", kind=str)), m.get("build", None, str),
+                        MappingProxyType(dict(m.get("params", {}, dict))))
+        m.done()
 
-    bcs_raw = top.get("bc", [], list)
-    bcs = tuple(_bc(b, f"{path}.bc[{i}]") for i, b in enumerate(bcs_raw))
+        f = top.sub("fluid")
+        fluid = Fluid(f.q("rho", "density", positive=True), f.q("eta", "viscosity", positive=True))
+        f.done()
+
+        tt = top.sub("time", {})
+        steady = tt.get("steady", True, bool)
+        if steady:
+            time = Time(True)
+        else:
+            time = Time(False, tt.q("dt", "time", positive=True), tt.q("t_end", "time", positive=True),
+                        tt.get("scheme", "euler", str), tt.get("save_every", 1, int))
+            if time.scheme not in ("euler", "bdf2"):
+                raise ConfigError(f"{tt.where}.scheme: unknown '{time.scheme}' (use euler, bdf2)")
+            if time.save_every < 1:
+                raise ConfigError(f"{tt.where}.save_every: must be ≥ 1")
+        tt.done()
+
+        bcs_raw = top.get("bc", [], list)
+        bcs = tuple(_bc(b, f"{path}.bc[{i}]") for i, b in enumerate(bcs_raw))
 
     o = top.sub("output", {})
     output = _safe_output(o.get("dir", f"out/{name}", str), f"{o.where}.dir")
     o.done()
 
     petsc = MappingProxyType(dict(top.get("petsc", {}, dict)))
-    post = _post(top.sub("post", {}))
-    extra = {}
+    post = Post() if experiment == "solid" else _post(top.sub("post", {}))
     if experiment == "fsi":
         if time.steady:
             raise ConfigError(f"{path}.time: an fsi run is time-dependent (steady = false)")

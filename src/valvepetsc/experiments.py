@@ -15,4 +15,8 @@ def simulation(run: Run):
         from valvepetsc.timestepping import FSISimulation
 
         return FSISimulation(run)
+    if run.experiment == "solid":
+        from valvepetsc.solid import SolidSimulation
+
+        return SolidSimulation(run)
     raise AssertionError(run.experiment)  # config.load rejects unknown experiments

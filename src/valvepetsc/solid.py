@@ -13,15 +13,18 @@ Solid state: ``us`` holds u_s node-interleaved (node a, component i → ``2 a + 
 = x^n + Δt u_s.  ``ps`` holds 3 coefficients per quad, ``lc`` one multiplier per γ^c node.
 
 :func:`quasi_static` is a load-stepping driver (quasi-static Eq. 4 with Δt = 1, so u_s is
-the displacement increment of a step) used by the tests and ``make solid-demo``.
+the displacement increment of a step) used by the tests and :class:`SolidSimulation`, the
+``solid`` experiment of a run file (``valvepetsc run runs/solid_demo.toml``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from pathlib import Path
+from time import perf_counter
 from types import MappingProxyType
-from typing import Callable, Mapping, NamedTuple, Sequence
+from typing import TYPE_CHECKING, Callable, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
@@ -31,6 +34,9 @@ from valvepetsc.kernels.contact import contact_nodes
 from valvepetsc.kernels.solid import follower_pressure, neohookean
 from valvepetsc.mesh import MeshError
 from valvepetsc.solidmesh import SolidMesh
+
+if TYPE_CHECKING:
+    from valvepetsc.config import Run, SolidCase
 
 try:  # bad input is a ConfigError where the package defines one
     from valvepetsc.config import ConfigError as _InputError
@@ -540,7 +546,7 @@ def quasi_static(problem: SolidProblem, factors: Sequence[float],
     return out
 
 
-# --------------------------------------------------------------------------- demo / output
+# --------------------------------------------------------------------------- output, the solid experiment
 
 
 def write_states(path, mesh: SolidMesh, G: float, states: Sequence[SolidState],
@@ -571,99 +577,153 @@ def write_states(path, mesh: SolidMesh, G: float, states: Sequence[SolidState],
                       "sigma_xy": sxy, "von_mises": vm})
 
 
-def _body(spec: Mapping) -> object:
+def _body(spec) -> object:
+    """The rigid surface of a run file's contact body (:mod:`valvepetsc.config`
+    ``LineBody``, ``HalfPlaneBody``, ``CircleBody``)."""
+    from valvepetsc.config import CircleBody, HalfPlaneBody, LineBody
     from valvepetsc.contact import Circle, HalfPlane, Line
 
-    kind = spec.get("type")
-    if kind == "line":
-        return Line(spec["p0"], spec["p1"], spec.get("side", "left"))
-    if kind == "half_plane":
-        return HalfPlane(spec["point"], spec["normal"])
-    if kind == "circle":
-        return Circle(spec["centre"], spec["radius"], bool(spec.get("inside", False)))
-    raise SolidError(f"unknown rigid body type '{kind}' (line, half_plane, circle)")
+    if isinstance(spec, LineBody):
+        return Line(spec.p0, spec.p1, spec.side)
+    if isinstance(spec, HalfPlaneBody):
+        return HalfPlane(spec.point, spec.normal)
+    if isinstance(spec, CircleBody):
+        return Circle(spec.centre, spec.radius, spec.inside)
+    raise SolidError(f"unknown rigid body {spec!r}")
 
 
-def problem_from_toml(cfg: Mapping) -> tuple[SolidProblem, list[float]]:
-    """A :class:`SolidProblem` and its load factors from a ``runs/solid_*.toml`` table.
+def build_problem(case: SolidCase) -> SolidProblem:
+    """The :class:`SolidProblem` of a run file's solid settings.
 
-    Tables: ``[mesh]`` p0, p1, thickness, n_along, n_across, side; ``[material]`` G;
-    ``[[clamp]]`` parts, components; ``[[pressure]]`` part, value; ``[[traction]]`` part,
-    value; ``[[contact]]`` parts, body (type line/half_plane/circle …), c;
-    ``[steps]`` up, down (load factors 1/up … 1, then down steps back to 0).
+    Raises :class:`~valvepetsc.mesh.MeshError` for a part the strip does not have.
     """
     from valvepetsc.solidmesh import strip
 
-    m = cfg["mesh"]
-    mesh = strip(m["p0"], m["p1"], m["thickness"], m["n_along"], m["n_across"],
-                 m.get("side", "left"))
-    G = float(cfg["material"]["G"])
-    bcs = tuple(Displacement(tuple(c["parts"]), (0.0, 0.0), tuple(c.get("components", (0, 1))))
-                for c in cfg.get("clamp", ()))
-    loads = tuple([Pressure(p["part"], float(p["value"])) for p in cfg.get("pressure", ())]
-                  + [Traction(t["part"], tuple(t["value"])) for t in cfg.get("traction", ())])
-    contacts = tuple(RigidContact(tuple(c["parts"]), _body(c["body"]), c.get("c"))
-                     for c in cfg.get("contact", ()))
-    st = cfg.get("steps", {})
-    up, down = int(st.get("up", 10)), int(st.get("down", 0))
+    s = case.strip
+    mesh = strip(s.p0, s.p1, s.thickness, s.n_along, s.n_across, s.side)
+    bcs = tuple(Displacement(c.parts, (0.0, 0.0), c.components) for c in case.clamps)
+    loads = tuple(Pressure(ld.part, ld.value) if ld.kind == "pressure" else Traction(ld.part, ld.value)
+                  for ld in case.loads)
+    contacts = tuple(RigidContact(c.parts, _body(c.body), c.c) for c in case.contacts)
+    return SolidProblem(mesh, case.G, bcs, loads, contacts)
+
+
+def load_factors(up: int, down: int = 0) -> list[float]:
+    """Load factors 1/up, 2/up, …, 1, then ``down`` equal steps back to 0."""
     factors = list(np.linspace(0.0, 1.0, up + 1)[1:])
     if down:
         factors += list(np.linspace(1.0, 0.0, down + 1)[1:])
-    return SolidProblem(mesh, G, bcs, loads, contacts), factors
+    return factors
+
+
+class SolidSimulation:
+    """The ``solid`` experiment: quasi-static load stepping (:func:`quasi_static`) of a
+    run file's strip with its clamps, loads and rigid contacts.
+
+    ``run()`` prints one line per load step and writes ``solid.xdmf`` (+ ``.h5``,
+    :func:`write_states`) and ``results.json`` under the run's output folder.  PETSc
+    options take the prefix ``solid_`` (``-solid_snes_monitor``).  Collective on ``comm``.
+    """
+
+    def __init__(self, run: Run, comm=None, verbose: bool = True):
+        from mpi4py import MPI
+
+        from valvepetsc.config import ConfigError
+
+        self.cfg, self.comm, self.verbose = run, comm or MPI.COMM_WORLD, verbose
+        case = run.solid_case
+        try:
+            self.problem = build_problem(case)
+        except (MeshError, ValueError) as e:  # e.g. a part name the strip does not have
+            raise ConfigError(f"{run.path}: {e}") from None
+        self.factors = load_factors(case.up, case.down)
+        self.contact_nodes = [self.problem.mesh.boundary_nodes(c.parts) for c in self.problem.contacts]
+        self.out = Path(run.output)
+
+    def _say(self, msg: str) -> None:
+        if self.verbose and self.comm.rank == 0:
+            print(msg, flush=True)
+
+    def _active(self, st: SolidState) -> list[int]:
+        """Active contact nodes per surface (Eq. 15: λ − c δ ≥ 0)."""
+        G = self.problem.G
+        return [int(np.sum(lam - (G if c.c is None else c.c) * d >= 0))
+                for lam, d, c in zip(st.lam, st.delta, self.problem.contacts)]
+
+    def _report(self, st: SolidState) -> None:
+        dmin = min((float(d.min()) for d in st.delta), default=float("nan"))
+        self._say(f"factor {st.factor:5.3f}: {st.its:3d} Newton its ({st.failed} in failed "
+                  f"solves, {st.cuts} bisections), "
+                  f"active {self._active(st)}, min gap {dmin:+.3e}, residuals "
+                  + " ".join(f"{r:.1e}" for r in st.history))
+
+    def _row(self, st: SolidState) -> dict:
+        tip = self.problem.mesh.boundary_nodes("tip")
+        u_tip = st.x[tip] - self.problem.mesh.X[tip]
+        return {"factor": st.factor, "newton_its": st.its, "failed_its": st.failed,
+                "bisections": st.cuts, "active": self._active(st),
+                "min_gap": min((float(d.min()) for d in st.delta), default=None),
+                "max_lambda": max((float(lam.max()) for lam in st.lam), default=None),
+                "max_tip_displacement": float(np.linalg.norm(u_tip, axis=1).max())}
+
+    def run(self) -> dict:
+        """Step the loads up and back down; write the series and the results.  Collective.
+
+        Raises
+        ------
+        valvepetsc.timestepping.StepFailure
+            If a load step fails after all bisections (the converged steps are written).
+        """
+        from valvepetsc import io
+        from valvepetsc.newton import NewtonFailure
+
+        mesh, rank = self.problem.mesh, self.comm.rank
+        m = sum(len(n) for n in self.contact_nodes)
+        unknowns = 2 * mesh.nn + 3 * mesh.nc + m
+        self._say(f"{self.cfg.name}: {mesh.nc} quads, {unknowns} unknowns, {m} contact nodes, "
+                  f"{self.comm.size} rank(s)")
+        states: list[SolidState] = []
+
+        def monitor(st: SolidState) -> None:
+            states.append(st)
+            self._report(st)
+
+        t0 = perf_counter()
+        try:
+            quasi_static(self.problem, self.factors, self.cfg.petsc, monitor=monitor, comm=self.comm)
+        except NewtonFailure as err:
+            from valvepetsc.timestepping import StepFailure
+
+            failed = self.factors[len(states)]
+            raise StepFailure(f"load step to factor {failed:.3f} failed after bisecting the "
+                              f"increment: {err}; {len(states)} converged step(s) written to "
+                              f"{self.out}") from None
+        finally:
+            write_states(self.out / "solid.xdmf", mesh, self.problem.G, states, self.contact_nodes, rank)
+        wall = perf_counter() - t0
+        rows = [self._row(st) for st in states]
+        gaps = [r["min_gap"] for r in rows if r["min_gap"] is not None]
+        lams = [r["max_lambda"] for r in rows if r["max_lambda"] is not None]
+        results = {"name": self.cfg.name, "experiment": "solid", "quads": mesh.nc,
+                   "unknowns": unknowns, "load_steps": len(rows),
+                   "newton_its": sum(r["newton_its"] for r in rows),
+                   "bisections": sum(r["bisections"] for r in rows),
+                   "max_tip_displacement": max(r["max_tip_displacement"] for r in rows),
+                   "max_lambda": max(lams, default=None), "min_gap": min(gaps, default=None),
+                   "wall_time_s": wall, "steps": rows}
+        if rank == 0:
+            io.write_json(self.out / "results.json", results)
+        self._say(f"{len(states)} load steps in {wall:.2f} s; wrote {self.out / 'solid.xdmf'}")
+        return results
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m valvepetsc.solid runs/solid_demo.toml [-solid_snes_monitor ...]``."""
+    """``python -m valvepetsc.solid RUN.toml [PETSc options]``: ``valvepetsc run RUN.toml …``."""
     import sys
-    import time
-    import tomllib
-    from pathlib import Path
 
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or not argv[0].endswith(".toml"):
-        print("usage: python -m valvepetsc.solid RUN.toml [PETSc options]", file=sys.stderr)
-        return 2
-    import petsc4py
+    from valvepetsc.cli import main as cli_main
 
-    petsc4py.init([sys.argv[0], *argv[1:]])
-    run = Path(argv[0])
-    try:
-        cfg = tomllib.loads(run.read_text())
-        problem, factors = problem_from_toml(cfg)
-    except KeyError as err:
-        print(f"error: {run}: missing key {err}", file=sys.stderr)
-        return 2
-    except (OSError, ValueError) as err:  # MeshError, SolidError, TOML errors are ValueErrors
-        print(f"error: {run}: {err}", file=sys.stderr)
-        return 2
-    out = Path(cfg.get("output", {}).get("dir", f"out/{run.stem}"))
-    rank = _rank()
-    t0 = time.perf_counter()
-    cnodes = [problem.mesh.boundary_nodes(c.parts) for c in problem.contacts]
-
-    def report(st):
-        if rank == 0:
-            act = [int(np.sum(l - (problem.G if c.c is None else c.c) * d >= 0))
-                   for l, d, c in zip(st.lam, st.delta, problem.contacts)]
-            dmin = min((float(d.min()) for d in st.delta), default=float("nan"))
-            print(f"factor {st.factor:5.3f}: {st.its:3d} Newton its ({st.failed} in failed "
-                  f"solves, {st.cuts} bisections), "
-                  f"active {act}, min gap {dmin:+.3e}, residuals "
-                  + " ".join(f"{r:.1e}" for r in st.history), flush=True)
-
-    states = quasi_static(problem, factors, cfg.get("petsc", {}), monitor=report)
-    write_states(out / "solid.xdmf", problem.mesh, problem.G, states, cnodes, rank)
-    if rank == 0:
-        print(f"{len(states)} load steps in {time.perf_counter() - t0:.2f} s; "
-              f"wrote {out / 'solid.xdmf'}")
-    return 0
-
-
-def _rank() -> int:
-    """MPI rank of this process."""
-    from mpi4py import MPI
-
-    return MPI.COMM_WORLD.rank
+    return cli_main(["run", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":
