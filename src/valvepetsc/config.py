@@ -254,6 +254,17 @@ class Contact:
 
 
 @dataclass(frozen=True)
+class Muscle:
+    """The papillary muscle of §5.2 as a rigid rod from the leaflet tip to a point A that
+    slides along the wall line through its start ``A`` and may not pass x = ``stop``
+    (:mod:`valvepetsc.muscle`)."""
+
+    A: tuple[float, float]
+    stop: float
+    scaling: float | None = None
+
+
+@dataclass(frozen=True)
 class CutCell:
     eps_hat: float = 0.2
     smoothing_layers: int = 2
@@ -288,6 +299,7 @@ class Run:
     probes: Mapping[str, tuple] = field(default_factory=dict)
     snapshots: tuple[float, ...] = ()
     solid_case: SolidCase | None = None  # experiment "solid" (then mesh and fluid are None)
+    muscle: Muscle | None = None
 
 
 EXPERIMENTS = ("fluid", "fsi", "solid")
@@ -616,6 +628,13 @@ def load(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Run:
         extra["contact"] = Contact(ct.get("wall", None, str), ct.q("scaling", "pressure", None, positive=True))
         ct.done()
         extra["cutcell"] = _cutcell(top.sub("cutcell", {}))
+        if "muscle" in top.data:
+            mu = top.sub("muscle")
+            extra["muscle"] = Muscle(_point(mu.get("A"), f"{mu.where}.A"), mu.q("stop", "length"),
+                                     mu.q("scaling", "pressure", None, positive=True))
+            mu.done()
+            if extra["muscle"].stop <= extra["muscle"].A[0]:
+                raise ConfigError(f"{mu.where}.stop: must lie downstream of A (x > {extra['muscle'].A[0]})")
         ck = top.sub("checkpoint", {})
         restart = ck.get("restart", None, str)
         extra["checkpoint"] = Checkpoint(ck.get("every", 100, int), None if restart is None else Path(restart))

@@ -1,6 +1,7 @@
 """Figures of an FSI run in the manner of the paper's Figs. 8–10 (and the time history).
 
     python -m valvepetsc.figures out/slab_contact [--window x0 x1]
+    python -m valvepetsc.figures out/mitral_coarse --mitral out/mitral_coarse+ out/mitral_fine
 
 reads ``snapshots/*.h5`` and ``history.csv`` of a run folder and writes PNGs to
 ``<run>/figures/``: streamlines with the solid (Fig. 8), pressure bands with the adapted
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 from pathlib import Path
 
 import h5py
@@ -120,17 +122,22 @@ def fig_pressure(snaps, window, out: Path) -> None:
 
 
 def fig_multiplier(snaps, out: Path) -> None:
-    """Fig. 10: λ^fsi_x along the solid (curve parameter) at the snapshot times."""
+    """Fig. 10: λ^fsi_x along the solid (curve parameter) at the snapshot times.
+
+    Plotted: the mean over each γ^f edge (at its centre).  The discontinuous P1 multiplier
+    also carries a saw-tooth slope mode that the fluid does not see (:mod:`valvepetsc.fsi`);
+    the edge means are the traction the fluid feels.
+    """
     fig, ax = plt.subplots(figsize=(6, 4))
     for s in snaps:
         if "lambda" not in s:
             continue
         lam = s["lambda"]  # (edge, end, component)
         sig = s["sigma"] / max(s["sigma"].max(), 1e-300)
-        ax.plot(np.column_stack([sig[:-1], sig[1:]]).ravel(), lam[:, :, 0].ravel(),
+        ax.plot(0.5 * (sig[:-1] + sig[1:]), lam[:, :, 0].mean(axis=1), "o-", ms=2.5,
                 label=f"t/T = {s['t']:.4g}")
     ax.set_xlabel("position along the solid (attachment → tip)")
-    ax.set_ylabel("λ$^{fsi}_x$ (Pa)")
+    ax.set_ylabel("λ$^{fsi}_x$, mean per γ$^f$ edge (Pa)")
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out, dpi=150)
@@ -168,13 +175,110 @@ def fig_history(h: dict, out: Path) -> None:
     plt.close(fig)
 
 
+def _mesh_of(snap: dict):
+    from valvepetsc.mesh import TriMesh
+
+    m = snap["mesh"]
+    return TriMesh(m["points"], m["triangles"], m["edges"], m["tri_edges"], m["midpoints"], m["edge_tags"])
+
+
+def mitral_study(dirs: list[Path], eta: float, height: float, period: float, out: Path) -> dict:
+    """Figs. 11 and 12 and the mesh comparison of experiment 5.2 from its run folders."""
+    from valvepetsc import post
+
+    out.mkdir(parents=True, exist_ok=True)
+    names = [d.name.replace("mitral_", "") for d in dirs]
+    hist = {n: read_history(d / "history.csv") for n, d in zip(names, dirs)}
+    # Fig. 11a: the coupled side over the cycle on the finest mesh (solid t/T < 0.5, dashed after)
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    snaps = sorted((read_snapshot(p) for p in (dirs[-1] / "snapshots").glob("*.h5")), key=lambda s: s["t"])
+    for s in snaps:
+        side = s["xs"][s["side"]]
+        ax.plot(side[:, 0] * 100, side[:, 1] * 100, "k-" if s["t"] < 0.5 * period else "k--", lw=0.9)
+        if "A" in s:
+            ax.plot([s["pivot"][0] * 100, s["A"][0] * 100], [s["pivot"][1] * 100, s["A"][1] * 100], ":", color="grey", lw=0.7)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (cm)")
+    ax.set_ylabel("y (cm)")
+    ax.set_title(f"leaflet over one cycle ({names[-1]}); dotted: muscle", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / "fig11a_leaflet.png", dpi=150)
+    plt.close(fig)
+    # Figs. 11b, c: tip x(t), y(t) for every mesh
+    for key, label, fname in (("tip_x", "tip x (cm)", "fig11b_tip_x.png"), ("tip_y", "tip y (cm)", "fig11c_tip_y.png")):
+        fig, ax = plt.subplots(figsize=(6, 3.5))
+        for n in names:
+            ax.plot(hist[n]["t"] / period, hist[n][key] * 100, label=n)
+        ax.set_xlabel("t/T")
+        ax.set_ylabel(label)
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(out / fname, dpi=150)
+        plt.close(fig)
+    result: dict = {"meshes": names}
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            k = min(len(hist[a]["t"]), len(hist[b]["t"]))
+            result[f"tip_max_diff_{a}_vs_{b}_cm"] = {
+                c: float(np.max(np.abs(hist[a][c][:k] - hist[b][c][:k])) * 100) for c in ("tip_x", "tip_y")}
+    for n in names:
+        h = hist[n]
+        on = h["stop_force"] > 0
+        touch = h["contact_active"] > 0
+        result[n] = {"stop_first": float(h["t"][on][0]) if on.any() else None,
+                     "stop_last": float(h["t"][on][-1]) if on.any() else None,
+                     "axis_contact_first": float(h["t"][touch][0]) if touch.any() else None,
+                     "axis_contact_last": float(h["t"][touch][-1]) if touch.any() else None,
+                     "stop_gap_min_over_H": float(np.nanmin(h["stop_gap"]) / height),
+                     "rod_error_max_over_H": float(np.nanmax(np.abs(h["rod_error"])) / height)}
+        i96 = int(np.argmin(np.abs(h["t"] - 0.96 * period)))
+        u_mean = abs(h["q_in"][i96]) / height
+        result[n]["Re_096"] = 1e3 * u_mean * height / eta if u_mean else None
+        result[n]["St_096"] = 2 * np.pi * height / (u_mean * period) if u_mean else None
+    # Fig. 12: shear stress on both sides at t/T = 0.64, 0.96, coarsest and finest mesh
+    for tt, fname in ((0.64, "fig12a_wss_064.png"), (0.96, "fig12b_wss_096.png")):
+        fig, ax = plt.subplots(figsize=(6, 3.5))
+        for n, d, style in ((names[0], dirs[0], "--"), (names[-1], dirs[-1], "-")):
+            path = d / "snapshots" / f"t{tt * period:.4f}.h5"
+            if not path.is_file():
+                continue
+            snap = read_snapshot(path)
+            r = post.interface_stress(_mesh_of(snap), snap["u"], snap["p"], snap["gamma_f"], eta)
+            s_rel = r["s"] / r["s"].max()
+            ax.plot(s_rel, r["tau_left"], "b" + style, label=f"{n}, upstream side")
+            ax.plot(s_rel, r["tau_right"], "r" + style, label=f"{n}, downstream side")
+            pick = np.linspace(0, len(s_rel) - 1, 5).astype(int)
+            result.setdefault(f"wss_{tt}", {})[n] = {
+                "s_rel": s_rel[pick].tolist(), "tau_up": r["tau_left"][pick].tolist(),
+                "tau_down": r["tau_right"][pick].tolist()}
+        ax.set_xlabel("position along the leaflet (attachment → tip)")
+        ax.set_ylabel("shear stress (Pa)")
+        ax.set_title(f"t/T = {tt}", fontsize=9)
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(out / fname, dpi=150)
+        plt.close(fig)
+    from valvepetsc.io import write_json
+
+    write_json(out / "mitral_study.json", result)
+    return result
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run_dir", type=Path)
     ap.add_argument("--window", type=float, nargs=2, default=(0.07, 0.15), help="x range (m)")
     ap.add_argument("--times", type=float, nargs="*", default=(0.1, 0.12, 0.3, 0.59))
     ap.add_argument("--release", type=float, nargs="*", default=(0.1165, 0.1175, 0.1185, 0.12))
+    ap.add_argument("--mitral", type=Path, nargs="*", help="5.2 study: run folders coarse … fine")
     a = ap.parse_args(argv)
+    if a.mitral:
+        res = mitral_study([a.run_dir, *a.mitral], eta=4e-3, height=0.01, period=1.0,
+                           out=a.run_dir.parent / "mitral_figures")
+        print(json.dumps(res, indent=1))
+        return 0
     out = a.run_dir / "figures"
     out.mkdir(parents=True, exist_ok=True)
     snaps = {round(s["t"], 6): s for s in map(read_snapshot, sorted((a.run_dir / "snapshots").glob("*.h5")))}

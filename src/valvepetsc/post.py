@@ -78,3 +78,60 @@ def pressure_at(mesh: TriMesh, p: np.ndarray, points: np.ndarray) -> np.ndarray:
     xc, h = elements.p1disc_scale(coords[:, :3])
     psi = elements.p1disc(np.asarray(points, float)[:, None, :], xc, h)[:, 0, :]
     return np.sum(psi * p[cells], axis=1)
+
+
+def interface_stress(mesh: TriMesh, u: np.ndarray, p: np.ndarray, vertices: np.ndarray,
+                     eta: float, n_points: int = 3) -> dict[str, np.ndarray]:
+    """Shear stress and pressure on both sides of the chain γ^f, each from its own
+    triangles (the P2+–P1disc fields may jump across γ^f, §5.2).
+
+    ``vertices`` is the ordered chain (n + 1,); every consecutive pair must be a mesh
+    edge.  "left" is the side on the left of the chain direction, its normal n_L
+    pointing into it; τ = (2η D(u) n)·t with t the chain tangent and n the normal into
+    that side.  Returns per edge point: arc length ``s``, ``x`` (m, 2), ``tau_left``,
+    ``tau_right``, ``p_left``, ``p_right``.
+    """
+    a, b = vertices[:-1], vertices[1:]
+    nv = mesh.nv
+    X = np.concatenate([mesh.points, mesh.midpoints])
+    # which triangle holds each oriented edge (a → b) as one of its own (ccw) edges
+    T = mesh.triangles
+    keys = np.concatenate([T[:, k] * nv + T[:, (k + 1) % 3] for k in range(3)])
+    order = np.argsort(keys)
+
+    def holder(i, j):
+        m = order[np.searchsorted(keys, i * nv + j, sorter=order)]
+        return m % mesh.nt, m // mesh.nt
+    xi, w = quadrature.gauss_line(n_points)
+    ref_v = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    out = {k: [] for k in ("s", "x", "tau_left", "tau_right", "p_left", "p_right")}
+    s0 = 0.0
+    coords = mesh.cell_coords()
+    for i, j in zip(a, b):
+        tl, kl = holder(i, j)
+        tr, kr = holder(j, i)
+        e = mesh.tri_edges[tl, kl]
+        P = np.array([X[i], X[j], X[nv + e]])
+        N = np.column_stack([(1 - xi) * (1 - 2 * xi), xi * (2 * xi - 1), 4 * xi * (1 - xi)])
+        dN = np.column_stack([4 * xi - 3, 4 * xi - 1, 4 - 8 * xi])
+        x = N @ P
+        tang = dN @ P
+        ds = np.linalg.norm(tang, axis=1)
+        tang /= ds[:, None]
+        n_left = np.column_stack([-tang[:, 1], tang[:, 0]])
+        for side, t, k, xs, nrm in (("left", tl, kl, xi, n_left), ("right", tr, kr, 1 - xi, -n_left)):
+            R = ref_v[k] + xs[:, None] * (ref_v[(k + 1) % 3] - ref_v[k])
+            phi, dphi = elements.p2plus(R)
+            J = elements.geometry_jacobian(coords[t:t + 1], R)[0]
+            G = np.einsum("qaj,qjd->qad", dphi, np.linalg.inv(J))
+            ue = u[mesh.cell_nodes()[t]]
+            grad = np.einsum("ac,qad->qcd", ue, G)
+            D = grad + grad.transpose(0, 2, 1)
+            out[f"tau_{side}"].append(eta * np.einsum("qc,qcd,qd->q", tang, D, nrm))
+            xc, h = elements.p1disc_scale(coords[t:t + 1, :3])
+            out[f"p_{side}"].append(elements.p1disc(x[None], xc, h)[0] @ p[t])
+        length = float(w @ ds)
+        out["s"].append(s0 + xi * length)  # arc length (edge nearly straight)
+        s0 += length
+        out["x"].append(x)
+    return {k: np.concatenate(v) for k, v in out.items()}

@@ -33,13 +33,16 @@ from valvepetsc.fluid import FluidTerm, VelocityConditions, fluid_sizes, natural
 from valvepetsc.fsi import Coupling, coupling_terms
 from valvepetsc.layout import Layout
 from valvepetsc.mesh import MeshError, TriMesh
+from valvepetsc.muscle import ChordTerm
 from valvepetsc.solid import ContactTerm, SolidTerm
 from valvepetsc.solidmesh import SolidMesh, from_quads, strip
 
 MAX_HALVINGS = 3
 HISTORY = ("step", "t", "dt", "tip_x", "tip_y", "contact_active", "contact_force", "gap_min",
-           "dp", "p_tip_min", "q_in", "q_section", "q_swept", "leak", "triangles", "coupling_edges",
+           "dp", "p_tip_min", "q_in", "q_section", "q_swept", "leak", "A_x", "stop_gap", "stop_force",
+           "rod_force", "rod_error", "triangles", "coupling_edges",
            "newton_its", "t_adapt", "t_map", "t_assemble", "t_factor", "t_solve", "t_step")
+NO_MUSCLE = dict.fromkeys(("A_x", "stop_gap", "stop_force", "rod_force", "rod_error"), float("nan"))
 LU_EVENTS = {"t_factor": ("MatLUFactorSym", "MatLUFactorNum"), "t_solve": ("MatSolve",)}
 
 
@@ -87,11 +90,12 @@ class State:
     step: int
     t: float
     xs: np.ndarray  # (nn, 2) solid configuration xⁿ
-    us: np.ndarray  # (2 nn,) last solid velocity (Newton start)
+    us: np.ndarray  # (2 nn [+ 1],) last solid velocity (Newton start) [and u_A]
     ps: np.ndarray  # (3 nc,) solid pressure
     lc: np.ndarray  # (m,) contact multipliers
     u: np.ndarray  # (n_p2plus(M*), 2) velocity mapped onto M*
     u_grid: np.ndarray  # (n_p2plus(M*), 2) grid velocity on M*
+    a: float = float("nan")  # muscle point A's x at tⁿ
 
 
 class FSISimulation:
@@ -115,6 +119,9 @@ class FSISimulation:
         self.side = run.solid.coupled
         self.contact_nodes = self.solid.boundary_nodes(self.side) if self.body else np.zeros(0, int)
         self.tip = int(self.solid.part(self.side).nodes[-1])
+        self.muscle = run.muscle
+        if self.muscle is not None:
+            self.ell = float(np.linalg.norm(self.solid.X[self.tip] - np.array(self.muscle.A)))
         self.smoothing = SmoothingOptions(layers=run.cutcell.smoothing_layers)
         self.out = Path(run.output)
         # The solid rows cancel stresses of size G: their round-off floor is ~1e-16 G L.
@@ -125,9 +132,10 @@ class FSISimulation:
         if run.checkpoint.restart:
             self.state = self._read_checkpoint(run.checkpoint.restart)
         else:
-            nn, nc = self.solid.nn, self.solid.nc
-            self.state = State(0, 0.0, self.solid.X.copy(), np.zeros(2 * nn), np.zeros(3 * nc),
-                               np.zeros(len(self.contact_nodes)), None, None)
+            nn, nc, m = self.solid.nn, self.solid.nc, self.muscle is not None
+            self.state = State(0, 0.0, self.solid.X.copy(), np.zeros(2 * nn + m), np.zeros(3 * nc),
+                               np.zeros(len(self.contact_nodes) + 2 * m), None, None,
+                               self.muscle.A[0] if m else float("nan"))
         self.adapted = self._adapt(self.state.xs, initial=self.state.step == 0)
         if self.state.u is None:
             self.state.u = np.zeros((self.adapted.mesh.n_p2plus, 2))
@@ -153,8 +161,9 @@ class FSISimulation:
         cfg, mesh = self.cfg, am.mesh
         cc = cfg.cutcell
         coupling = Coupling(am, self.solid, self.side, cc.free_end, cc.multiplier == "p1") if cc.coupling else None
-        sizes = {**fluid_sizes(mesh), "us": 2 * self.solid.nn, "ps": 3 * self.solid.nc,
-                 "lf": coupling.size if coupling else 0, "lc": len(self.contact_nodes)}
+        m = self.muscle is not None
+        sizes = {**fluid_sizes(mesh), "us": 2 * self.solid.nn + m, "ps": 3 * self.solid.nc,
+                 "lf": coupling.size if coupling else 0, "lc": len(self.contact_nodes) + 2 * m}
         layout = Layout(sizes, self.comm)
         fluid = FluidTerm(mesh, layout, cfg.fluid.rho, cfg.fluid.eta, dt)
         fluid.u_old, fluid.u_grid = st.u, st.u_grid
@@ -169,6 +178,12 @@ class FSISimulation:
             c = cfg.contact.scaling or cfg.solid.G
             contact = ContactTerm(self.solid, self.side, self.body, layout, c, st.xs, dt)
             terms.append(contact)
+        chord = None
+        if m:
+            mc = self.muscle
+            chord = ChordTerm(layout, self.tip, st.xs, st.a, mc.A[1], self.ell, mc.stop,
+                              mc.scaling or cfg.solid.G, dt)
+            terms.append(chord)
         disabled = np.zeros(0, np.int64)
         if coupling:
             cterms, disabled = coupling_terms(coupling, layout, vbc.dofs)
@@ -184,7 +199,7 @@ class FSISimulation:
         x0[layout.field_slice("ps")] = st.ps
         x0[layout.field_slice("lc")] = st.lc
         x0[dofs] = vals
-        return layout, fluid, solid, contact, coupling, assembler, x0
+        return layout, fluid, solid, contact, coupling, chord, assembler, x0
 
     def _try_step(self, dt: float) -> tuple[State, AdaptedMesh, dict]:
         """One step from the current state; raises NewtonFailure / CutCellError."""
@@ -192,11 +207,13 @@ class FSISimulation:
         t = st.t + dt
         ev0 = {k: _event_time(v) for k, v in LU_EVENTS.items()}
         t0 = perf_counter()
-        layout, fluid, solid, contact, coupling, asm, x0 = self._system(am, st, dt, t)
+        layout, fluid, solid, contact, coupling, chord, asm, x0 = self._system(am, st, dt, t)
         res = newton.solve(asm, x0, {**self.newton_defaults, **self.cfg.petsc})
         x = res.x
         us = x[layout.field_slice("us")].copy()
-        xs = st.xs + dt * us.reshape(-1, 2)
+        nn2 = 2 * self.solid.nn
+        xs = st.xs + dt * us[:nn2].reshape(-1, 2)
+        a = st.a + dt * us[nn2] if chord else st.a
         t1 = perf_counter()
         new = self._adapt(xs)
         t2 = perf_counter()
@@ -204,8 +221,9 @@ class FSISimulation:
         u_new, u_grid = ale_map(am, u, dt, new)
         t3 = perf_counter()
         nxt = State(st.step + 1, t, xs, us, x[layout.field_slice("ps")].copy(),
-                    x[layout.field_slice("lc")].copy(), u_new, u_grid)
+                    x[layout.field_slice("lc")].copy(), u_new, u_grid, a)
         q = self._quantities(am, x, layout, fluid, contact, coupling, xs, t)
+        q.update(chord.state(x) if chord else NO_MUSCLE)
         ev1 = {k: _event_time(v) for k, v in LU_EVENTS.items()}
         q.update(step=nxt.step, t=t, dt=dt, triangles=am.mesh.nt,
                  coupling_edges=coupling.n_edges if coupling else 0, newton_its=res.its,
@@ -237,7 +255,7 @@ class FSISimulation:
         q["q_in"] = post.flux_x(mesh, u, lo[0] + 1e-9 * (hi[0] - lo[0]), lo[1], hi[1])
         fx = self.cfg.post.flux_x
         q["q_section"] = post.flux_x(mesh, u, fx, lo[1], hi[1]) if fx is not None else float("nan")
-        q["q_swept"] = self._swept(x[layout.field_slice("us")].reshape(-1, 2), xs)
+        q["q_swept"] = self._swept(x[layout.field_slice("us")][: 2 * self.solid.nn].reshape(-1, 2), xs)
         q["leak"] = q["q_section"] - q["q_swept"]
         return q
 
@@ -265,7 +283,7 @@ class FSISimulation:
         pts, cells, pd, cd = io.fluid_fields(L["mesh"], L["fluid"].velocity(L["x"]), L["fluid"].pressure(L["x"]))
         series["fluid"].write(t, pts, cells, pd, cd)
         lay, x = L["layout"], L["x"]
-        us = x[lay.field_slice("us")].reshape(-1, 2)
+        us = x[lay.field_slice("us")][: 2 * self.solid.nn].reshape(-1, 2)
         ps = x[lay.field_slice("ps")].reshape(-1, 3)
         series["solid"].write(t, L["xs"], self.solid.quads[:, [0, 1, 2, 3, 4, 5, 6, 7, 8]],
                               {"velocity": us}, {"pressure": ps[:, 0]})
@@ -298,6 +316,9 @@ class FSISimulation:
             f["xs"] = L["xs"]
             f["quads"] = self.solid.quads
             f["side"] = self.solid.part(self.side).nodes
+            if self.muscle is not None:
+                f["A"] = [self.state.a, self.muscle.A[1]]
+                f["pivot"] = L["xs"][self.tip]
             if cp is not None:
                 f["gamma_f"] = cp.vertices
                 f["sigma"] = cp.sigma
@@ -310,7 +331,7 @@ class FSISimulation:
         path = self.out / "checkpoint.h5"
         tmp = path.with_suffix(".h5.tmp")
         with h5py.File(tmp, "w") as f:
-            f.attrs["step"], f.attrs["t"] = st.step, st.t
+            f.attrs["step"], f.attrs["t"], f.attrs["a"] = st.step, st.t, st.a
             for k in ("xs", "us", "ps", "lc", "u", "u_grid"):
                 f[k] = getattr(st, k)
         tmp.replace(path)
@@ -320,7 +341,7 @@ class FSISimulation:
             raise ConfigError(f"{self.cfg.path}: checkpoint not found: {path}")
         with h5py.File(path, "r") as f:
             st = State(int(f.attrs["step"]), float(f.attrs["t"]), *(f[k][()] for k in
-                       ("xs", "us", "ps", "lc", "u", "u_grid")))
+                       ("xs", "us", "ps", "lc", "u", "u_grid")), float(f.attrs["a"]))
         if st.xs.shape != self.solid.X.shape:
             raise ConfigError(f"{self.cfg.path}: checkpoint {path} is for another solid mesh")
         return st
@@ -400,6 +421,11 @@ def summary(rows: list[dict], wall: float) -> dict:
         off = np.flatnonzero(np.diff(active.astype(int)) == -1) + 1
         out["contact_starts"] = t[on].tolist() if len(on) else [float(t[active][0])]
         out["contact_ends"] = t[off].tolist()
+    stopped = np.array([r["stop_force"] > 0 for r in rows])
+    if stopped.any():
+        out["stop_first"], out["stop_last"] = float(t[stopped][0]), float(t[stopped][-1])
+        out["stop_gap_min"] = float(np.nanmin([r["stop_gap"] for r in rows]))
+        out["rod_error_max"] = float(np.nanmax(np.abs([r["rod_error"] for r in rows])))
     split = {k: float(np.sum([r[k] for r in rows])) for k in
              ("t_adapt", "t_map", "t_assemble", "t_factor", "t_solve", "t_step")}
     out["time_split_s"] = split

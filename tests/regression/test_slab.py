@@ -58,6 +58,23 @@ def test_tip_reaches_axis_without_penetration(first_contact):
     assert max(r["newton_its"] for r in rows) <= 8
 
 
+def leak_ratio(rows, mask):
+    return np.array([abs(r["leak"]) / abs(r["q_in"]) for r, m in zip(rows, mask) if m])
+
+
+def test_no_leakage_while_closed(first_contact, tmp):
+    rows = first_contact
+    active = np.array([r["contact_active"] > 0 for r in rows])
+    ratio = leak_ratio(rows, active)
+    print(f"leakage / inflow while in contact: max {ratio.max():.2e}, mean {ratio.mean():.2e}")
+    assert ratio.max() <= 0.01
+    # the same measure on an uncoupled run over the same window must fail: the test can fail
+    run = slab_run(Path(tmp) / "u", cutcell=config.CutCell(coupling=False))
+    run = replace(run, time=time(run, 0.003))
+    loose = FSISimulation(run, MPI.COMM_SELF, verbose=False).run()
+    assert leak_ratio(loose, [True] * len(loose)).min() > 0.5
+
+
 def _state(sim):
     s = sim.state
     return np.concatenate([s.xs.ravel(), s.us, s.ps, s.lc, s.u.ravel(), s.u_grid.ravel()])
