@@ -17,7 +17,7 @@ export NUMBA_CACHE_DIR := $(CURDIR)/.numba_cache
 MPIRUN := mpirun -n 2
 PETSC_OPTIONS_ARG ?=
 
-.PHONY: help install run test test-serial test-mpi bench dfg-2d1 dfg-2d2 slab-figures
+.PHONY: help install run test test-serial test-mpi bench dfg-2d1 dfg-2d2 slab-figures mitral
 help:                       ## list the targets
 	@grep -E '^[a-z0-9-]+:.*##' $(MAKEFILE_LIST) | sed 's/:.*##/\t/'
 
@@ -64,6 +64,12 @@ dfg-2d1: install            ## DFG 2D-1 (steady, Re = 20) with errors against th
 
 dfg-2d2: install            ## DFG 2D-2 (Re = 100, periodic): Strouhal, max drag/lift
 	$(PY) -m valvepetsc run runs/dfg_2d2.toml $(ARGS)
+
+mitral: install             ## experiment 5.2 on the coarse, coarse+ and fine meshes, then Figs. 11-12 and the mesh study
+	$(PY) -m valvepetsc run runs/mitral_coarse.toml $(ARGS)
+	$(PY) -m valvepetsc run runs/mitral_coarse+.toml $(ARGS)
+	$(PY) -m valvepetsc run runs/mitral_fine.toml $(ARGS)
+	$(PY) -m valvepetsc.figures out/mitral_coarse --mitral out/mitral_coarse+ out/mitral_fine
 
 bench: install              ## where the time goes: fluid Newton iterations, FSI steps (serial, 2 ranks)
 	$(PY) bench/bench_fluid.py
