@@ -149,8 +149,12 @@ class FSISimulation:
         round-off, and that piece stays uncoupled."""
         curve = Curve(xs[self.solid.part(self.side).nodes])
         try:
-            return adapt(self.base, [curve], self.cfg.cutcell.eps_hat, self.smoothing,
-                         allow_outside=not initial)
+            am = adapt(self.base, [curve], self.cfg.cutcell.eps_hat, self.smoothing,
+                       allow_outside=not initial)
+            if am.n_chain_breaks:  # checked here, so the step that made it is retried
+                raise CutCellError(f"γ^f has {am.n_chain_breaks} break(s): no fluid edge joins "
+                                   "two consecutive γ^f vertices")
+            return am
         except CutCellError as e:
             if initial:
                 raise ConfigError(f"{self.cfg.path}: solid: {e}") from None
