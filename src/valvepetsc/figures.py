@@ -219,9 +219,11 @@ def mitral_study(dirs: list[Path], eta: float, height: float, period: float, out
     result: dict = {"meshes": names}
     for i, a in enumerate(names):
         for b in names[i + 1:]:
-            k = min(len(hist[a]["t"]), len(hist[b]["t"]))
+            ta, tb = hist[a]["t"], hist[b]["t"]  # a halved step shifts a run's time grid
+            common = ta[(ta >= tb[0]) & (ta <= tb[-1])]
             result[f"tip_max_diff_{a}_vs_{b}_cm"] = {
-                c: float(np.max(np.abs(hist[a][c][:k] - hist[b][c][:k])) * 100) for c in ("tip_x", "tip_y")}
+                c: float(np.max(np.abs(np.interp(common, ta, hist[a][c]) - np.interp(common, tb, hist[b][c]))) * 100)
+                for c in ("tip_x", "tip_y")}
     for n in names:
         h = hist[n]
         on = h["stop_force"] > 0

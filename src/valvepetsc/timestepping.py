@@ -354,20 +354,22 @@ class FSISimulation:
     def run(self, n_steps: int | None = None) -> list[dict]:
         """March from the current state to ``t_end`` (or ``n_steps`` steps); return the history."""
         cfg, rank = self.cfg, self.comm.rank
-        dt0 = cfg.time.dt
-        total = int(round(cfg.time.t_end / dt0))
-        end = total if n_steps is None else min(total, self.state.step + n_steps)
+        dt0, t_end = cfg.time.dt, cfg.time.t_end
+        total = int(round(t_end / dt0))
+        last = None if n_steps is None else self.state.step + n_steps
         resumed = self.state.step > 0
         hist = io.History(self.out / "history.csv", HISTORY, rank, append=resumed)
         tag = f"_from{self.state.step}" if resumed else ""  # a resumed run starts new series
         series = {k: io.XDMFSeries(self.out / f"{k}{tag}.xdmf", rank) for k in ("fluid", "solid", "lambda")}
         snaps = sorted(cfg.snapshots)
         self._say(f"{cfg.name}: {self.base.nt} base triangles, solid {self.solid.nc} Q2, "
-                  f"steps {self.state.step + 1}..{end}, {self.comm.size} rank(s)")
+                  f"from step {self.state.step + 1} (t = {self.state.t:.6g}) to t = {t_end:.6g}, "
+                  f"{self.comm.size} rank(s)")
         rows = []
         wall = perf_counter()
-        while self.state.step < end:
-            dt = dt0
+        while self.state.t < t_end - 1e-9 * dt0 and (last is None or self.state.step < last):
+            rest = t_end - self.state.t  # after a halved step the grid is shifted: land on t_end
+            dt = dt0 if rest > dt0 * (1 - 1e-9) else rest
             for attempt in range(MAX_HALVINGS + 1):
                 try:
                     nxt, new, q = self._try_step(dt)
@@ -386,12 +388,13 @@ class FSISimulation:
             hist.append(q)
             rows.append(q)
             n = nxt.step
-            if n % cfg.time.save_every == 0 or n == end:
+            done = nxt.t >= t_end - 1e-9 * dt0 or n == last
+            if n % cfg.time.save_every == 0 or done:
                 self._write_fields(series, nxt.t)
             for ts in snaps:
                 if t_prev < ts - 1e-12 <= nxt.t - 1e-12 or abs(nxt.t - ts) < 1e-12:
                     self._snapshot(ts)
-            if n % cfg.checkpoint.every == 0 or n == end:
+            if n % cfg.checkpoint.every == 0 or done:
                 self._write_checkpoint()
             self._say(f"step {n:5d}/{total} t={nxt.t:.4f} newton {q['newton_its']} "
                       f"tip=({q['tip_x'] * 100:.3f},{q['tip_y'] * 100:.3f}) cm contact {q['contact_active']} "
