@@ -80,8 +80,8 @@ def create_matrix(pattern, comm) -> PETSc.Mat:
 
 
 def set_matrix_values(A: PETSc.Mat, pattern, data: np.ndarray) -> None:
-    """Hand the CSR values of the owned rows to ``A`` and assemble.  Collective."""
-    A.zeroEntries()
+    """Hand the CSR values of the owned rows to ``A`` (every pattern entry) and assemble.
+    Collective."""
     A.setValuesCSR(pattern.indptr, pattern.indices, data, addv=PETSc.InsertMode.INSERT_VALUES)
     A.assemble()
 
