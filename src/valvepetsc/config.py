@@ -158,7 +158,8 @@ class BC:
     """A condition on one named boundary part.
 
     kind ``velocity``: components ``u1``/``u2`` (Profile or None = free); ``slip``: normal
-    velocity 0; ``pressure``: natural σ·n = −p n (Eq. 21); ``free``: traction-free.
+    velocity 0; ``pressure``: natural σ·n = −p n (Eq. 21); ``free``: traction-free;
+    ``backflow``: stabilises an open part where fluid may enter (factor ``beta``).
     """
 
     boundary: str
@@ -166,6 +167,7 @@ class BC:
     u1: Profile | None = None
     u2: Profile | None = None
     p: Profile | None = None
+    beta: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -363,8 +365,10 @@ def _bc(v: Any, where: str) -> BC:
         bc = BC(boundary, kind, p=_profile(t.get("p"), "pressure", f"{where}.p"))
     elif kind in ("slip", "free"):
         bc = BC(boundary, kind)
+    elif kind == "backflow":
+        bc = BC(boundary, kind, beta=t.q("beta", "1", 1.0, positive=True))
     else:
-        raise ConfigError(f"{where}.type: unknown condition '{kind}' (use velocity, slip, pressure, free)")
+        raise ConfigError(f"{where}.type: unknown condition '{kind}' (use velocity, slip, pressure, free, backflow)")
     t.done()
     return bc
 

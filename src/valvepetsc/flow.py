@@ -45,7 +45,7 @@ class FlowSimulation:
         self.layout = Layout(fluid_sizes(self.mesh), comm)
         try:
             self.bcs = VelocityConditions(self.mesh, self.layout, run.bcs)
-            naturals = natural_terms(self.mesh, self.layout, run.bcs)
+            naturals = natural_terms(self.mesh, self.layout, run.bcs, run.fluid.rho)
         except (MeshError, ValueError) as e:
             raise ConfigError(f"{run.path}: {e}") from None
         dt = None if run.time.steady else run.time.dt

@@ -90,37 +90,73 @@ class FluidTerm:
         return x[s].reshape(-1, 3)
 
 
-class PressureTerm:
-    """Natural condition σ·n = −p(t) n on a boundary part (Eq. 21): residual + p ∫ w·n."""
+class _BoundaryEdges:
+    """The P2 edges of a boundary part, oriented as their triangles (domain on the left):
+    velocity dofs (m, 6) of (start, end, mid), trace basis N (nq, 3), quadrature
+    weights, and n ds (m, nq, 2) with n the outward normal."""
 
-    def __init__(self, mesh: TriMesh, layout, boundary: str, pressure: Callable[[float], float]):
-        self.pressure = pressure
-        self.t = 0.0
+    def __init__(self, mesh: TriMesh, layout, boundary: str, n_quad: int = 4):
         edges = mesh.boundary_edges(boundary)
-        # orient each boundary edge as its triangle does (domain on the left)
         tri_of = np.full(mesh.ne, -1)
         loc_of = np.zeros(mesh.ne, dtype=np.int64)
         for k in range(3):
             tri_of[mesh.tri_edges[:, k]] = np.arange(mesh.nt)
             loc_of[mesh.tri_edges[:, k]] = k
         t, k = tri_of[edges], loc_of[edges]
-        a = mesh.triangles[t, k]
-        bv = mesh.triangles[t, (k + 1) % 3]
-        nodes = np.column_stack([a, bv, mesh.nv + edges])
+        a, b = mesh.triangles[t, k], mesh.triangles[t, (k + 1) % 3]
+        nodes = np.column_stack([a, b, mesh.nv + edges])
         self.dofs = (layout.offset["uf"] + 2 * nodes[:, :, None] + np.arange(2)).reshape(-1, 6)
-        xa, xb, xm = mesh.points[a], mesh.points[bv], mesh.midpoints[edges]
-        s, w = quadrature.gauss_line(4)
-        N = np.column_stack([(1 - s) * (1 - 2 * s), s * (2 * s - 1), 4 * s * (1 - s)])
+        s, self.w = quadrature.gauss_line(n_quad)
+        self.N = np.column_stack([(1 - s) * (1 - 2 * s), s * (2 * s - 1), 4 * s * (1 - s)])
         dN = np.column_stack([4 * s - 3, 4 * s - 1, 4 - 8 * s])
-        tang = dN[None, :, 0, None] * xa[:, None] + dN[None, :, 1, None] * xb[:, None] \
-            + dN[None, :, 2, None] * xm[:, None]  # (m, nq, 2)
-        normal_ds = np.stack([tang[..., 1], -tang[..., 0]], axis=-1)
-        # ∫ φ_i n ds per edge node i and component: (m, 3, 2)
-        self._wn = np.einsum("q,qi,mqc->mic", w, N, normal_ds).reshape(-1, 6)
+        X = np.stack([mesh.points[a], mesh.points[b], mesh.midpoints[edges]], axis=1)  # (m, 3, 2)
+        tang = np.einsum("qa,mad->mqd", dN, X)
+        self.n_ds = np.stack([tang[..., 1], -tang[..., 0]], axis=-1)
+
+
+class PressureTerm:
+    """Natural condition σ·n = −p(t) n on a boundary part (Eq. 21): residual + p ∫ w·n."""
+
+    def __init__(self, mesh: TriMesh, layout, boundary: str, pressure: Callable[[float], float]):
+        self.pressure = pressure
+        self.t = 0.0
+        be = _BoundaryEdges(mesh, layout, boundary)
+        self.dofs = be.dofs
+        self._wn = np.einsum("q,qi,mqc->mic", be.w, be.N, be.n_ds).reshape(-1, 6)  # ∫ φ_i n ds
 
     def element_arrays(self, x, cells):
         k = len(cells)
         return np.zeros((k, 6, 6)), self.pressure(self.t) * self._wn[cells]
+
+
+class BackflowTerm:
+    """Backflow stabilisation of an open boundary: residual − (β/2) ρ ∫ (u·n)₋ u·w ds.
+
+    Where fluid enters through a traction-free or pressure boundary (u·n < 0), the
+    kinetic energy it carries in is not controlled and the flow can blow up (seen in
+    the reversed half of experiment 5.1); this term removes that inflow of energy
+    (β = 1) and vanishes wherever the fluid leaves.  (Bazilevs et al. 2009's form.)
+    """
+
+    def __init__(self, mesh: TriMesh, layout, boundary: str, rho: float, beta: float = 1.0):
+        self._e = _BoundaryEdges(mesh, layout, boundary)
+        self.dofs = self._e.dofs
+        self.coef = 0.5 * beta * rho
+        self.t = 0.0  # set by the time loop like the other natural terms; not time-dependent
+
+    def element_arrays(self, x, cells):
+        e = self._e
+        ue = x[e.dofs[cells]].reshape(-1, 3, 2)
+        N, nds = e.N, e.n_ds[cells]  # n ds: (k, nq, 2)
+        u = np.einsum("qa,kac->kqc", N, ue)
+        un = np.einsum("kqc,kqc->kq", u, nds)  # (u·n) ds
+        neg = un < 0
+        wq = e.w[None, :] * neg
+        b = -self.coef * np.einsum("kq,kq,qa,kqc->kac", wq, un, N, u).reshape(-1, 6)
+        # d/du_{b,d} of (u·n)₋ u_c: n_d N_b u_c + (u·n) δ_cd N_b
+        A = -self.coef * (np.einsum("kq,qa,qb,kqc,kqd->kacbd", wq, N, N, u, nds)
+                          + np.einsum("kq,kq,qa,qb,cd->kacbd", wq, un, N, N, np.eye(2)))
+        return A.reshape(-1, 6, 6), b
 
 
 def _part_axis(mesh: TriMesh, name: str) -> int:
@@ -185,8 +221,8 @@ class VelocityConditions:
         return v
 
 
-def natural_terms(mesh: TriMesh, layout, bcs) -> list[PressureTerm]:
-    """The pressure (Eq. 21) terms of a run's conditions."""
-    return [PressureTerm(mesh, layout, bc.boundary,
-                         lambda t, p=bc.p: p.amplitude * p.time_factor(t))
-            for bc in bcs if bc.kind == "pressure"]
+def natural_terms(mesh: TriMesh, layout, bcs, rho: float) -> list:
+    """The pressure (Eq. 21) and backflow-stabilisation terms of a run's conditions."""
+    terms: list = [PressureTerm(mesh, layout, bc.boundary, lambda t, p=bc.p: p.amplitude * p.time_factor(t))
+                   for bc in bcs if bc.kind == "pressure"]
+    return terms + [BackflowTerm(mesh, layout, bc.boundary, rho, bc.beta) for bc in bcs if bc.kind == "backflow"]

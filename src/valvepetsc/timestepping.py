@@ -172,7 +172,7 @@ class FSISimulation:
         fluid = FluidTerm(mesh, layout, cfg.fluid.rho, cfg.fluid.eta, dt)
         fluid.u_old, fluid.u_grid = st.u, st.u_grid
         vbc = VelocityConditions(mesh, layout, cfg.bcs)
-        naturals = natural_terms(mesh, layout, cfg.bcs)
+        naturals = natural_terms(mesh, layout, cfg.bcs, cfg.fluid.rho)
         for term in naturals:
             term.t = t
         solid = SolidTerm(self.solid, cfg.solid.G, layout, st.xs, dt)
