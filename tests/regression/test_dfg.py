@@ -46,5 +46,6 @@ def test_dfg_2d1_parallel_equals_serial(dfg_run):
     ser = FlowSimulation(dfg_run, MPI.COMM_SELF, verbose=False)
     xs = newton.solve(ser.assembler, np.zeros(ser.layout.size), dfg_run.petsc).x
     qs = ser.quantities(xs)
+    print("serial vs parallel relative difference:", {k: abs(qp[k] / qs[k] - 1) for k in ("c_D", "c_L")})
     for k in ("c_D", "c_L"):
         assert abs(qp[k] - qs[k]) <= 1e-8 * abs(qs[k]), (k, qp[k], qs[k])

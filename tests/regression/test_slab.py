@@ -124,4 +124,5 @@ def test_parallel_equals_serial(tmp):
     ser = FSISimulation(ser_run, MPI.COMM_SELF, verbose=False)
     ser.run()
     a, b = _state(par), _state(ser)
+    print(f"serial vs parallel after 4 steps: max |difference| / max |state| = {np.max(np.abs(a - b)) / np.max(np.abs(b)):.2e}")
     assert np.max(np.abs(a - b)) <= 1e-8 * np.max(np.abs(b))
