@@ -32,6 +32,9 @@ def fluid_cells(coords, ue, uold, ugrid, pe, xc, h, force, rho, eta, inv_dt,
     G = np.empty((7, 2))
     psi = np.empty(3)
     gu = np.empty((2, 2))
+    adv = np.empty(7)
+    eg0 = np.empty(7)
+    eg1 = np.empty(7)
     for e in range(k):
         Ae = A[e]
         be = b[e]
@@ -70,22 +73,27 @@ def fluid_cells(coords, ue, uold, ugrid, pe, xc, h, force, rho, eta, inv_dt,
             s00 = 2.0 * eta * gu[0, 0] - p
             s11 = 2.0 * eta * gu[1, 1] - p
             s01 = eta * (gu[0, 1] + gu[1, 0])
+            for j in range(7):  # parts of the Jacobian that depend on j only
+                adv[j] = rho * (inv_dt * phi[q, j] + c0 * G[j, 0] + c1 * G[j, 1])
+                eg0[j] = eta * G[j, 0]
+                eg1[j] = eta * G[j, 1]
             for i in range(7):
                 fi = phi[q, i] * dx
                 gi0 = G[i, 0] * dx
                 gi1 = G[i, 1] * dx
                 be[2 * i] += rm0 * fi + s00 * gi0 + s01 * gi1
                 be[2 * i + 1] += rm1 * fi + s01 * gi0 + s11 * gi1
+                rf00 = rho * fi * gu[0, 0]
+                rf01 = rho * fi * gu[0, 1]
+                rf10 = rho * fi * gu[1, 0]
+                rf11 = rho * fi * gu[1, 1]
                 for j in range(7):
                     fj = phi[q, j]
-                    gj0 = G[j, 0]
-                    gj1 = G[j, 1]
-                    diag = fi * rho * (inv_dt * fj + c0 * gj0 + c1 * gj1) + eta * (gi0 * gj0 + gi1 * gj1)
-                    mf = rho * fi * fj
-                    Ae[2 * i, 2 * j] += diag + mf * gu[0, 0] + eta * gi0 * gj0
-                    Ae[2 * i, 2 * j + 1] += mf * gu[0, 1] + eta * gi1 * gj0
-                    Ae[2 * i + 1, 2 * j] += mf * gu[1, 0] + eta * gi0 * gj1
-                    Ae[2 * i + 1, 2 * j + 1] += diag + mf * gu[1, 1] + eta * gi1 * gj1
+                    diag = fi * adv[j] + gi0 * eg0[j] + gi1 * eg1[j]
+                    Ae[2 * i, 2 * j] += diag + rf00 * fj + gi0 * eg0[j]
+                    Ae[2 * i, 2 * j + 1] += rf01 * fj + gi1 * eg0[j]
+                    Ae[2 * i + 1, 2 * j] += rf10 * fj + gi0 * eg1[j]
+                    Ae[2 * i + 1, 2 * j + 1] += diag + rf11 * fj + gi1 * eg1[j]
                 for m in range(3):
                     Ae[2 * i, 14 + m] -= psi[m] * gi0
                     Ae[2 * i + 1, 14 + m] -= psi[m] * gi1
