@@ -39,8 +39,9 @@ class NewtonResult:
 class _Context:
     """SNES callbacks: ``residual(snes, X, F)`` and ``jacobian(snes, X, J, P)``."""
 
-    def __init__(self, assembler, X):
+    def __init__(self, assembler, X, J):
         self.assembler = assembler
+        self.J = J
         self.gather = vp.Gather(X)
         self.x_cached = None
         self.data = None
@@ -61,9 +62,7 @@ class _Context:
         x = self.gather(X)
         if self.x_cached is None or not np.array_equal(x, self.x_cached):
             self.residual(snes, X, P.createVecLeft())
-        vp.set_matrix_values(P, self.assembler.pattern, self.data)
-        if J != P:
-            J.assemble()
+        self.J.set(self.data)  # J is P: the matrix SNES was given
 
 
 def solve(assembler, x0: np.ndarray, options: Mapping[str, object] | None = None,
@@ -75,15 +74,15 @@ def solve(assembler, x0: np.ndarray, options: Mapping[str, object] | None = None
     """
     layout = assembler.layout
     comm = layout.comm
-    J = vp.create_matrix(assembler.pattern, comm)
+    J = vp.CSRMatrix(assembler.pattern, comm)
     X = vp.create_vector(layout)
     F = X.duplicate()
     X.setArray(x0[layout.r0:layout.r1])
-    ctx = _Context(assembler, X)
+    ctx = _Context(assembler, X, J)
     snes = PETSc.SNES().create(comm=comm)
     snes.setOptionsPrefix(prefix)
     snes.setFunction(ctx.residual, F)
-    snes.setJacobian(ctx.jacobian, J)
+    snes.setJacobian(ctx.jacobian, J.mat)
     history = []
     snes.setMonitor(lambda s, its, fnorm: history.append(fnorm))
     with vp.options(prefix, vp.DEFAULTS, options or {}):
@@ -95,7 +94,7 @@ def solve(assembler, x0: np.ndarray, options: Mapping[str, object] | None = None
     reason, its = snes.getConvergedReason(), snes.getIterationNumber()
     x = ctx.gather(X)
     timings = dict(ctx.timings, total=t_solve, linear=t_solve - ctx.timings["assemble"])
-    snes.destroy(); J.destroy(); X.destroy(); F.destroy()
+    snes.destroy(); J.mat.destroy(); X.destroy(); F.destroy()
     if reason < 0:
         raise NewtonFailure(reason, its)
     return NewtonResult(x, its, np.array(history), timings)

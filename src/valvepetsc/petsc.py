@@ -68,22 +68,37 @@ def _value(v: object) -> str:
     return "" if v is None else str(v)
 
 
-def create_matrix(pattern, comm) -> PETSc.Mat:
-    """AIJ matrix preallocated from the CSR pattern of the owned rows.  Collective."""
-    nloc = pattern.r1 - pattern.r0
-    A = PETSc.Mat().create(comm=comm)
-    A.setSizes(((nloc, pattern.n), (nloc, pattern.n)))
-    A.setType(PETSc.Mat.Type.AIJ)
-    A.setPreallocationCSR((pattern.indptr, pattern.indices))
-    A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
-    return A
+class CSRMatrix:
+    """An AIJ matrix on a fixed CSR pattern of the owned rows.  Collective.
 
+    Serial: the matrix is created over a numpy value array (no copy), so new values are
+    one array copy and an assembly.  In parallel the values go in by ``setValuesCSR``.
+    """
 
-def set_matrix_values(A: PETSc.Mat, pattern, data: np.ndarray) -> None:
-    """Hand the CSR values of the owned rows to ``A`` (every pattern entry) and assemble.
-    Collective."""
-    A.setValuesCSR(pattern.indptr, pattern.indices, data, addv=PETSc.InsertMode.INSERT_VALUES)
-    A.assemble()
+    def __init__(self, pattern, comm):
+        nloc = pattern.r1 - pattern.r0
+        self.pattern = pattern
+        sizes = ((nloc, pattern.n), (nloc, pattern.n))
+        if comm.size == 1:
+            self.values = np.zeros(len(pattern.indices))
+            self.mat = PETSc.Mat().createAIJWithArrays(sizes, (pattern.indptr, pattern.indices, self.values),
+                                                       comm=comm)
+        else:
+            self.values = None
+            self.mat = PETSc.Mat().create(comm=comm)
+            self.mat.setSizes(sizes)
+            self.mat.setType(PETSc.Mat.Type.AIJ)
+            self.mat.setPreallocationCSR((pattern.indptr, pattern.indices))
+        self.mat.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
+
+    def set(self, data: np.ndarray) -> None:
+        """New values for every pattern entry, then assemble (which marks the matrix changed)."""
+        if self.values is not None:
+            self.values[:] = data
+        else:
+            p = self.pattern
+            self.mat.setValuesCSR(p.indptr, p.indices, data, addv=PETSc.InsertMode.INSERT_VALUES)
+        self.mat.assemble()
 
 
 def create_vector(layout) -> PETSc.Vec:
