@@ -106,7 +106,7 @@ def fig_pressure(snaps, window, out: Path) -> None:
         tri, vals = _pressure_bands(s)
         inside = (tri.x > window[0] - 0.01) & (tri.x < window[1] + 0.01)
         lo, hi = np.percentile(vals[inside], [1, 99])
-        c = ax.tricontourf(tri, np.clip(vals, lo, hi), levels=np.linspace(lo, hi, 16), cmap="coolwarm")
+        c = ax.tricontourf(tri, vals, levels=np.linspace(lo, hi, 16), cmap="coolwarm", extend="both")
         m = s["mesh"]
         ax.triplot(mtri.Triangulation(m["points"][:, 0], m["points"][:, 1], m["triangles"]),
                    color="k", lw=0.15)
@@ -164,9 +164,10 @@ def fig_history(h: dict, out: Path) -> None:
     axes[2].plot(t, h["p_tip_min"], label="min p near the tip", lw=0.8)
     axes[2].set_ylabel("Pa")
     axes[2].legend(fontsize=8)
-    axes[3].plot(t, np.abs(h["leak"]) / np.maximum(np.abs(h["q_in"]), 1e-300))
+    closed = h["contact_active"] > 0  # leakage means something only while the valve is closed
+    axes[3].plot(t, np.where(closed, np.abs(h["leak"]) / np.maximum(np.abs(h["q_in"]), 1e-300), np.nan), ".", ms=2)
     axes[3].set_yscale("log")
-    axes[3].set_ylabel("|leak| / inflow")
+    axes[3].set_ylabel("|leak| / inflow, in contact")
     axes[3].set_xlabel("t (s)")
     for ax in axes:
         ax.grid(alpha=0.3)
