@@ -11,7 +11,8 @@ from valvepetsc.cutcell import Curve, CutCellError, SmoothingOptions, adapt
 from valvepetsc.cutcell.adapt import _JAC_X, JACOBIAN_FLOOR
 from valvepetsc.cutcell.intersect import NEAR_TOL, NODE, NODE_LOCKED, NODE_SHAPE, NODE_WALL
 from valvepetsc.fem.elements import geometry_jacobian
-from valvepetsc.cutcell.testing import closed_curve, leaflet_to_wall, open_curve, rect_mesh
+from valvepetsc.cutcell.testing import (closed_curve, leaflet_along_wall, leaflet_to_wall,
+                                        open_curve, rect_mesh)
 
 # every adapted triangle keeps at least this fraction of its base (parent) triangle's
 # area; the ε̂ shifts are limited to 10 % (min_area_ratio), new nodes lie at ε ≥ ε̂ or
@@ -45,7 +46,7 @@ def min_angle(mesh):
     return float(np.min(ang))
 
 
-def check_invariants(base, am, eps_hat, smoothed):
+def check_invariants(base, am, eps_hat, smoothed, area_floor=AREA_FLOOR):
     m = am.mesh
     # conforming: every edge in one (boundary) or two triangles; boundary = tagged
     cnt = np.bincount(m.tri_edges.ravel(), minlength=m.ne)
@@ -60,7 +61,7 @@ def check_invariants(base, am, eps_hat, smoothed):
     # area: preserved, positive above the floor
     a, a0 = areas(m), areas(base)
     assert a.sum() == pytest.approx(a0.sum(), rel=1e-12)
-    assert np.all(a >= AREA_FLOOR * a0[am.parent])
+    assert np.all(a >= area_floor * a0[am.parent])
     # counts: a triangle with c cut edges becomes c + 1
     ncut = np.zeros(base.ne, int)
     ncut[am.cut_edges] = 1
@@ -321,6 +322,137 @@ def test_contact_tip_at_a_corner():
         x = am.mesh.points[am.gamma_f_vertices[0][-1]]
         assert np.allclose(x, tip, rtol=0, atol=1e-15)
         check_invariants(base, am, 0.2, smoothed=False)
+
+
+def check_wall_stretch(am, x0, x1, tag, wall=0.0):
+    """γ^f along a stretch of γ^s lying on the wall y = wall between x0 < x1 (contact).
+
+    No chain break; every wall vertex under the stretch is a γ^f vertex, and chain edges
+    with both ends on the wall are pieces of the wall (its Dirichlet edges, Eq. 18).
+    """
+    m = am.mesh
+    v, e = np.asarray(am.gamma_f_vertices[0]), np.asarray(am.gamma_f_edges[0])
+    assert am.n_chain_breaks == 0 and am.chord_misses == 0 and np.all(e >= 0)
+    bottom = m.edges[m.edge_tags == m.tag(tag)]
+    wv = np.unique(bottom.ravel())
+    h = np.linalg.norm(np.diff(am.base.points[am.base.edges[am.base.edge_tags > 0]], axis=1),
+                       axis=2).max()
+    x = m.points[wv, 0]
+    under = wv[(x > x0 + NEAR_TOL * h) & (x < x1 - NEAR_TOL * h)]
+    assert set(under.tolist()) <= set(v.tolist())
+    both = (m.points[v[:-1], 1] == wall) & (m.points[v[1:], 1] == wall)
+    assert np.all(m.edge_tags[e[both]] == m.tag(tag))
+    return int(both.sum())
+
+
+@pytest.fixture(scope="module")
+def mitral_base(tmp_path_factory):
+    pytest.importorskip("gmsh")
+    from valvepetsc import geometry
+    from valvepetsc.mesh import read_msh
+
+    path = tmp_path_factory.mktemp("mitral") / "mitral_coarse.msh"
+    geometry.build("mitral_coarse", path)
+    return read_msh(path)
+
+
+@pytest.mark.parametrize("name", ["curve_along_axis_t0342", "curve_along_axis_t0343"])
+@pytest.mark.parametrize("dy", [None] + WALL_OFFSETS)
+def test_contact_along_axis_saved_curve(mitral_base, name, dy):
+    """§5.2 at t = 0.342 s: the coupled side lies on the axis over ~1 mm (solid nodes at
+    y = ±1e-28); the wall vertex under it was missed (its segment's box lies 1e-28 below
+    the axis), two consecutive γ^f points on the axis had no edge between them and the
+    FSI step failed.  The next step's curve (t0343) worked by luck of an ε̂ shift."""
+    nodes = np.load(DATA / f"{name}.npy")
+    on = np.abs(nodes[:, 1]) < 1e-20
+    assert on.sum() >= 4
+    if dy is not None:
+        nodes[on, 1] = dy
+    am = adapt(mitral_base, Curve(nodes), 0.2, SmoothingOptions(layers=2), allow_outside=True)
+    x = nodes[on, 0]
+    assert check_wall_stretch(am, x.min(), x.max(), "axis") >= 2
+    # the leaflet passes 1e-6 above the next wall vertex, which may not leave the wall:
+    # cut cells there keep only ~1e-6 of their parent (as before this stretch was handled)
+    check_invariants(mitral_base, am, 0.2, smoothed=True, area_floor=1e-7)
+    m = am.mesh
+    assert np.all(m.points[m.edges[m.edge_tags == m.tag("axis")].ravel(), 1] == 0.0)
+
+
+def _clear_of_wall_vertices(*xs, h=0.1 / 40):
+    """Each x exactly at a wall vertex or 0.02 h from all: γ^s grazing a wall vertex that
+    may not leave the wall gives cut cells of ~distance/h of their parent, below the floor
+    (a limit of the ε̂ rule, not of the contact)."""
+    d = np.abs(np.subtract.outer(np.asarray(xs), SLAB_WALL_X)).min(axis=1)
+    return bool(np.all((d <= 1e-15) | (d >= 0.02 * h)))
+
+
+def _snap_left(x, x_max):
+    """The wall vertex of SLAB nearest to x, not right of x_max (the stretch runs to −x)."""
+    w = SLAB_WALL_X[SLAB_WALL_X <= x_max]
+    return w[np.argmin(np.abs(w - x))]
+
+
+@FAST
+@given(st.floats(0.035, 0.07), st.floats(-0.012, 0.0), st.floats(0.2, 3.0),
+       st.sampled_from(["free", "start", "end", "both"]), st.floats(-0.5, 0.5),
+       st.floats(0.3, 1.5), st.integers(6, 24), st.integers(1, 4),
+       st.sampled_from(WALL_OFFSETS), st.sampled_from([0.05, 0.2, 0.5]))
+def test_contact_along_wall_at_the_end(x0, dx, n_h, snap, bend, end_angle, n_seg, n_along,
+                                       dy, eps_hat):
+    """Random leaflets whose last 0.2–3 element lengths lie along the bottom wall (y = 0,
+    ±1e-27, ±1e-15), the stretch starting and/or ending at a wall vertex or not: γ^f has
+    no break, follows the wall edges under the stretch and reaches the tip."""
+    h = 0.1 / 40
+    xt = x0 + dx
+    if snap in ("start", "both"):
+        xt = _snap_left(xt, x0)
+    length = n_h * h
+    if snap in ("end", "both"):
+        cand = xt - SLAB_WALL_X
+        cand = cand[cand >= 0.2 * h]
+        length = cand[np.argmin(np.abs(cand - length))]
+    assume(xt - length > 0.005 and _clear_of_wall_vertices(xt, xt - length))
+    c = leaflet_along_wall((x0, 0.02), (xt, 0.0), length, bend, end_angle, n_seg, n_along, dy)
+    assume(np.all(c.nodes[: 2 * n_seg, 1] > 0.0) and np.all(c.nodes[:, 1] <= 0.02))
+    assume(not c.self_intersects())
+    am = adapt(SLAB, c, eps_hat, SmoothingOptions(layers=2), allow_outside=True)
+    check_wall_stretch(am, xt - length, xt, "bottom")
+    check_tip_on_wall(am)
+    check_invariants(SLAB, am, eps_hat, smoothed=True)
+    m = am.mesh
+    assert np.all(m.points[m.edges[m.edge_tags == m.tag("bottom")].ravel(), 1] == 0.0)
+
+
+@FAST
+@given(st.floats(0.045, 0.07), st.floats(-0.012, 0.0), st.floats(0.5, 3.0), st.booleans(),
+       st.floats(-0.5, 0.5), st.floats(0.3, 1.5), st.integers(6, 24), st.integers(1, 4),
+       st.floats(0.3, 1.2), st.floats(0.002, 0.008), st.integers(2, 8),
+       st.sampled_from(WALL_OFFSETS), st.sampled_from([0.2, 0.5]))
+def test_contact_along_wall_and_off_again(x0, dx, n_h, at_vertex, bend, end_angle, n_seg,
+                                          n_along, leave_angle, rise, n_leave, dy, eps_hat):
+    """Random leaflets lying along the bottom wall over 0.5–3 element lengths and leaving
+    it again (5.2: the leaflet's middle in contact).
+
+    Shorter stretches between a steep touch-down and lift-off (a notch narrower than the
+    wall triangle), or ε̂ = 0.05 with a shallow lift-off, can enter and leave the wall
+    triangle through one edge: one of the two crossings is kept (§4.1.1) and γ^f breaks,
+    as it does for any curve the mesh does not resolve."""
+    h = 0.1 / 40
+    xt = x0 + dx
+    length = n_h * h
+    if at_vertex:
+        xt = _snap_left(xt, x0)
+    assume(xt - length > 0.012 and _clear_of_wall_vertices(xt, xt - length))
+    c = leaflet_along_wall((x0, 0.02), (xt, 0.0), length, bend, end_angle, n_seg, n_along, dy,
+                           leave=(leave_angle, rise, n_leave))
+    n_on = 2 * n_seg + 2 * n_along + 1
+    assume(np.all(c.nodes[: 2 * n_seg, 1] > 0.0) and np.all(c.nodes[n_on:, 1] > 0.0))
+    assume(np.all(c.nodes[:, 1] <= 0.02) and np.all(c.nodes[:, 0] > 0.002))
+    assume(not c.self_intersects())
+    am = adapt(SLAB, c, eps_hat, SmoothingOptions(layers=2), allow_outside=True)
+    check_wall_stretch(am, xt - length, xt, "bottom")
+    check_invariants(SLAB, am, eps_hat, smoothed=True)
+    assert [f.at_start for f in am.free_ends] in ([], [False])
 
 
 def test_curve_along_a_wall_uses_wall_edges():

@@ -267,6 +267,10 @@ def adapt(
     end_g = np.array([g for i, c in enumerate(curves) if not c.closed
                       for g in (seg_off[i], seg_off[i + 1] - 1)], dtype=np.int64)
     end_s = np.tile([0.0, 1.0], len(end_g) // 2)
+    # the segment after each along its curve (stretches of γ^s along an edge)
+    seg_next = np.arange(1, len(S) + 1, dtype=np.int64)
+    for i, c in enumerate(curves):
+        seg_next[seg_off[i + 1] - 1] = seg_off[i] if c.closed else -1
 
     # ε̂ rule: shifts in place on P
     P = base.points.copy()
@@ -274,7 +278,7 @@ def adapt(
     on_s = np.zeros(nv0)
     cut, tt, sg, ss, action, rec_e, rec_v, rec_t = apply_eps_rule(
         P, T0, E0, S, sbox, eps_hat, bd.vkind, bd.ebound, bd.tptr, bd.tidx, bd.area2,
-        float(min_area_ratio), on_seg, on_s, int(max_pass), end_g, end_s,
+        float(min_area_ratio), on_seg, on_s, int(max_pass), end_g, end_s, seg_next,
     )
     # vertex hits: snap interior ones exactly onto γ^s
     hit = np.flatnonzero(on_seg >= 0)

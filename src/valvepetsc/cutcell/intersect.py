@@ -17,8 +17,19 @@ Our reading of the rule, made robust and deterministic:
   1e-27 inside the wall has no root (its box misses the wall) and γ^f stops one element
   short of it, an uncoupled free end the fluid leaks through.
 * The collinear case (a segment on the edge's line, e.g. γ^s along a wall): edge ends on
-  the segment are vertex hits, segment ends inside the edge are intersections, and an
-  edge with both ends on γ^s is not cut (it is a γ^f edge).
+  the segment are vertex hits, and an edge with both ends on γ^s is not cut (it is a γ^f
+  edge).  On a wall edge a segment also counts as collinear when its three nodes lie
+  within ``END_TOL`` (of the edge length) of the wall line, on either side: a solid in
+  contact lies along the wall up to round-off, and its noisy roots must not stand for
+  the contact (segment boxes are padded by ``T_TOL`` for the same reason: a stretch
+  1e-28 below the wall has a box that misses the wall line).  Of a stretch of collinear
+  segments only its two ends (where it reaches and leaves the line) are intersections,
+  first along the curve as the roots; a stretch along a wall that runs to the curve end
+  takes that end, so the curve reaches it (unless the first intersection is within ε̂
+  of a vertex and the end is not: that vertex moves onto it, and the next pass gives the
+  edge left the end).  With every wall vertex under a stretch a
+  vertex hit, consecutive γ^f points on the wall are joined by wall edge pieces (any
+  point of the edge's stretch lies on its one wall triangle, as do its chain neighbours).
 * Shifts are made in passes: intersect, then process the candidate edges (ε < ε̂ or
   ε > 1 − ε̂) nearest-vertex-first (ties by edge number); the near vertex moves onto the
   intersection unless it is already on γ^s (each vertex moves at most once), it is a
@@ -48,8 +59,29 @@ T_TOL = 1e-9  # relative distance along an edge that counts as its end vertex
 # an intersection this close (relative) to an end already on γ^s is that end: the curve
 # grazes the vertex and crosses back below the mesh's resolution ("take one")
 NEAR_TOL = 1e-3
-# a curve end this close (relative to the edge length) to a wall edge's line lies on it
+# a curve end this close (relative to the edge length) to a wall edge's line lies on it;
+# so does a segment with its three nodes this close (contact along a wall)
 END_TOL = 1e-9
+# an edge end this close (relative) to a collinear segment is a vertex hit; covers the
+# quadratic between nodes within END_TOL (its Lagrange basis sums to at most 1.25)
+ALONG_TOL = 2.0 * END_TOL
+
+
+@njit(cache=True)
+def _near_wall_line(S, g, ax, ay, dx, dy, L2):
+    """Whether the three nodes of segment g lie within ``END_TOL`` of the line a + t d."""
+    tol = END_TOL * L2
+    for i in range(3):
+        if abs(dx * (S[g, i, 1] - ay) - dy * (S[g, i, 0] - ax)) > tol:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _along(S, g, ax, ay, dx, dy, L2, wall):
+    """Whether segment g lies on the line of the edge a + t d (see the module doc)."""
+    n, _, _ = _line_roots(S, g, ax, ay, -dy, dx)
+    return n == -1 or (wall and _near_wall_line(S, g, ax, ay, dx, dy, L2))
 
 
 @njit(cache=True)
@@ -103,14 +135,16 @@ def _near_end(px, py, ex, ey, r2):
 
 
 @njit(cache=True)
-def edge_cuts(P, E, S, sbox, on_seg, on_s, ebound, end_g, end_s):
+def edge_cuts(P, E, S, sbox, on_seg, on_s, ebound, end_g, end_s, seg_next, eps_hat):
     """First intersection of every edge with γ^s away from its ends.
 
     Vertex hits (intersections at an edge end) are recorded in ``on_seg``/``on_s``
     (in place) instead.  ``end_g``, ``end_s`` (k,) are the places of the open-curve
     ends; those on a wall edge (``ebound``) are intersections of it, and γ^s points
-    next to them are taken as the end.  Returns cut (ne,) bool, t (ne,), seg (ne,),
-    s (ne,).
+    next to them are taken as the end.  ``seg_next`` (M,) is the segment following
+    each along its curve (−1 at an open end); ``eps_hat`` decides between a stretch's
+    first intersection and the curve end it runs to (see the module doc).  Returns
+    cut (ne,) bool, t (ne,), seg (ne,), s (ne,).
     """
     ne = E.shape[0]
     M = S.shape[0]
@@ -120,6 +154,15 @@ def edge_cuts(P, E, S, sbox, on_seg, on_s, ebound, end_g, end_s):
     ss = np.zeros(ne)
     best = np.full(ne, 1e300)
     along = np.zeros(ne, dtype=np.bool_)
+    seg_prev = np.full(M, -1, dtype=np.int64)
+    for g in range(M):
+        if seg_next[g] >= 0:
+            seg_prev[seg_next[g]] = g
+    # ends of collinear stretches inside an edge: [0] entry, [1] exit (first along γ^s)
+    sbest = np.full((ne, 2), 1e300)
+    sg_st = np.full((ne, 2), -1, dtype=np.int64)
+    ss_st = np.zeros((ne, 2))
+    tt_st = np.zeros((ne, 2))
     # curve ends on wall edges: vertex hits first, so the end's own place wins
     hit, ht, ex, ey, r2 = _end_hits(P, E, S, ebound, end_g, end_s)
     for e in range(ne):
@@ -136,32 +179,41 @@ def edge_cuts(P, E, S, sbox, on_seg, on_s, ebound, end_g, end_s):
             a = E[e, 0]
             b = E[e, 1]
             ax, ay, bx, by = P[a, 0], P[a, 1], P[b, 0], P[b, 1]
-            if max(ax, bx) < x0 or min(ax, bx) > x1 or max(ay, by) < y0 or min(ay, by) > y1:
+            # boxes padded: a segment along a wall 1e-28 outside it still meets the wall
+            pad = T_TOL * (abs(bx - ax) + abs(by - ay))
+            if (max(ax, bx) < x0 - pad or min(ax, bx) > x1 + pad
+                    or max(ay, by) < y0 - pad or min(ay, by) > y1 + pad):
                 continue
             dx = bx - ax
             dy = by - ay
             L2 = dx * dx + dy * dy
             n, r0, r1 = _line_roots(S, g, ax, ay, -dy, dx)
+            if n != -1 and ebound[e] and _near_wall_line(S, g, ax, ay, dx, dy, L2):
+                n = -1  # along the wall up to round-off: its roots are noise
             if n == -1:
                 # the segment lies on the edge's line: ends of either inside the other
                 along[e] = True
                 L = np.sqrt(L2)
                 for v in (a, b):
                     s, px, py, d2 = _closest_on_segment(S, g, P[v, 0], P[v, 1])
-                    if np.sqrt(d2) <= T_TOL * L and on_seg[v] < 0:
+                    if np.sqrt(d2) <= ALONG_TOL * L and on_seg[v] < 0:
                         k = _near_end(px, py, ex, ey, r2)
                         on_seg[v] = g if k < 0 else end_g[k]
                         on_s[v] = s if k < 0 else end_s[k]
                 for i in range(2):
+                    # a stretch of collinear segments enters (s = 0) or leaves (s = 1)
+                    # the line here, unless the neighbouring segment goes on along it
+                    nb = seg_prev[g] if i == 0 else seg_next[g]
+                    if nb >= 0 and _along(S, nb, ax, ay, dx, dy, L2, ebound[e]):
+                        continue
                     s = float(i)
                     px, py = _eval(S, g, s)
                     t = ((px - ax) * dx + (py - ay) * dy) / L2
-                    if T_TOL < t < 1.0 - T_TOL and g + s < best[e]:
-                        best[e] = g + s
-                        cut[e] = True
-                        tt[e] = t
-                        sg[e] = g
-                        ss[e] = s
+                    if T_TOL < t < 1.0 - T_TOL and g + s < sbest[e, i]:
+                        sbest[e, i] = g + s
+                        sg_st[e, i] = g
+                        ss_st[e, i] = s
+                        tt_st[e, i] = t
                 continue
             for i in range(n):
                 s = r0 if i == 0 else r1
@@ -186,13 +238,43 @@ def edge_cuts(P, E, S, sbox, on_seg, on_s, ebound, end_g, end_s):
                     tt[e] = t
                     sg[e] = g
                     ss[e] = s
+    # ends of collinear stretches, first along γ^s as the roots; not next to a vertex on
+    # γ^s (that vertex ends the stretch), nor at a curve end on a wall: that end, and it
+    # wins over every other intersection if the stretch runs along the wall up to it
+    end_wins = np.zeros(ne, dtype=np.bool_)
+    for e in range(ne):
+        a = E[e, 0]
+        b = E[e, 1]
+        for i in range(2):
+            g = sg_st[e, i]
+            t = tt_st[e, i]
+            if g < 0:
+                continue
+            if (t < NEAR_TOL and on_seg[a] >= 0) or (t > 1.0 - NEAR_TOL and on_seg[b] >= 0):
+                continue
+            px, py = _eval(S, g, ss_st[e, i])
+            k = _near_end(px, py, ex, ey, r2)
+            if k >= 0 and ebound[e]:
+                if i == 1 and hit[e] == k:
+                    end_wins[e] = True
+                continue
+            if sbest[e, i] < best[e]:
+                best[e] = sbest[e, i]
+                cut[e] = True
+                tt[e] = t
+                sg[e] = g
+                ss[e] = ss_st[e, i]
     # the curve ends on wall edges, unless another crossing comes first along the curve
-    # or a vertex next to the end already lies on γ^s (taken as the end, see above)
+    # (not if a stretch runs along the wall to the end) or a vertex next to the end
+    # already lies on γ^s (taken as the end, see above)
     for e in range(ne):
         k = hit[e]
         t = ht[e]
         if k < 0 or t <= T_TOL or t >= 1.0 - T_TOL:
             continue
+        if end_wins[e] and (t < eps_hat or t > 1.0 - eps_hat
+                            or not (cut[e] and (tt[e] < eps_hat or tt[e] > 1.0 - eps_hat))):
+            best[e] = 1e300  # unless the first one moves a vertex by ε̂ and the end not
         a = E[e, 0]
         b = E[e, 1]
         if (t < NEAR_TOL and on_seg[a] >= 0) or (t > 1.0 - NEAR_TOL and on_seg[b] >= 0):
@@ -245,10 +327,11 @@ def _block_reason(P, T, E, S, v2t_ptr, v2t_idx, area0, vkind, ebound, on_seg, e,
 
 @njit(cache=True)
 def apply_eps_rule(P, T, E, S, sbox, eps_hat, vkind, ebound, v2t_ptr, v2t_idx, area0,
-                   min_ratio, on_seg, on_s, max_pass, end_g, end_s):
+                   min_ratio, on_seg, on_s, max_pass, end_g, end_s, seg_next):
     """Shift vertices onto γ^s by the ε̂ rule (in place on P, on_seg, on_s).
 
-    ``end_g``, ``end_s`` : places of the open-curve ends (see :func:`edge_cuts`).
+    ``end_g``, ``end_s``, ``seg_next`` : the open-curve ends and the segment order (see
+    :func:`edge_cuts`).
 
     Returns the final cuts (cut, t, seg, s, action per edge) and the shift records
     (edge, vertex, ε) in the order made.
@@ -259,7 +342,8 @@ def apply_eps_rule(P, T, E, S, sbox, eps_hat, vkind, ebound, v2t_ptr, v2t_idx, a
     rec_v = np.empty(nv, dtype=np.int64)
     rec_t = np.empty(nv)
     nrec = 0
-    cut, tt, sg, ss = edge_cuts(P, E, S, sbox, on_seg, on_s, ebound, end_g, end_s)
+    cut, tt, sg, ss = edge_cuts(P, E, S, sbox, on_seg, on_s, ebound, end_g, end_s, seg_next,
+                               eps_hat)
     for _ in range(max_pass):
         key = np.full(ne, 2.0)
         for e in range(ne):
@@ -299,7 +383,8 @@ def apply_eps_rule(P, T, E, S, sbox, eps_hat, vkind, ebound, v2t_ptr, v2t_idx, a
             nmoved += 1
         if nmoved == 0:
             break
-        cut, tt, sg, ss = edge_cuts(P, E, S, sbox, on_seg, on_s, ebound, end_g, end_s)
+        cut, tt, sg, ss = edge_cuts(P, E, S, sbox, on_seg, on_s, ebound, end_g, end_s, seg_next,
+                               eps_hat)
     action = np.full(ne, -1, dtype=np.int64)
     for e in range(ne):
         if not cut[e]:

@@ -75,3 +75,32 @@ def leaflet_to_wall(top, tip, bend: float, end_angle: float, n_seg: int) -> Curv
     nodes = h00 * p0 + h10 * L * t0 + h01 * p1 + h11 * L * t1
     nodes[-1] = p1
     return Curve(nodes, closed=False)
+
+
+def leaflet_along_wall(top, touch, length: float, bend: float, end_angle: float, n_seg: int,
+                       n_along: int, wall_y: float = 0.0, leave=None) -> Curve:
+    """Leaflet-like curve coming down onto a bottom wall and lying along it (contact).
+
+    :func:`leaflet_to_wall` from ``top`` to ``touch``, then ``n_along`` straight segments
+    along the wall over ``length`` (continuing the arrival direction; the nodes of the
+    stretch, ``touch`` included, at y = ``wall_y``: 0 or round-off either side).  With
+    ``leave = (angle, rise, n_leave)`` the curve leaves the wall again at ``angle`` and
+    ends ``rise`` above it (the mirror image of a touch-down), else it ends on the wall.
+    """
+    down = leaflet_to_wall(top, touch, bend, end_angle, n_seg).nodes
+    p0 = np.asarray(touch, float)
+    sx = 1.0 if p0[0] <= top[0] else -1.0
+    d = np.array([-sx * length, 0.0])
+    u = np.linspace(0.0, 1.0, 2 * n_along + 1)[:, None]
+    along = p0 + u * d
+    along[:, 1] = wall_y
+    parts = [down[:-1], along]
+    if leave is not None:
+        angle, rise, n_leave = leave
+        q0 = along[-1].copy()
+        q0[1] = 0.0
+        # leaflet_to_wall reversed: from the wall point q0 up to a point `rise` above
+        dx = -sx * rise / np.tan(max(angle, 1e-3)) * 0.5
+        up = leaflet_to_wall(q0 + [dx, rise], q0, 0.0, angle, n_leave).nodes[::-1]
+        parts.append(up[1:])
+    return Curve(np.concatenate(parts), closed=False)
