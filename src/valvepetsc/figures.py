@@ -144,6 +144,33 @@ def fig_multiplier(snaps, out: Path) -> None:
     plt.close(fig)
 
 
+def fig_interface(snaps, eta: float, out: Path) -> None:
+    """Shear stress on both sides of the leaflet and the pressure jump across it, each
+    from its own side's elements (P2+–P1disc allows the jumps)."""
+    from valvepetsc import post
+
+    fig, axes = plt.subplots(2, 1, figsize=(6.5, 6), sharex=True)
+    for s in snaps:
+        if "gamma_f" not in s:
+            continue
+        r = post.interface_stress(_mesh_of(s), s["u"], s["p"], s["gamma_f"], eta)
+        x = r["s"] / r["s"].max()
+        # γ^f runs from the attachment (top wall) to the tip: its left is the downstream side
+        line, = axes[0].plot(x, r["tau_right"], label=f"t/T = {s['t']:.4g}, upstream side")
+        axes[0].plot(x, r["tau_left"], "--", color=line.get_color(), label="downstream side")
+        axes[1].plot(x, r["p_right"] - r["p_left"], color=line.get_color(), label=f"t/T = {s['t']:.4g}")
+    axes[0].set_ylabel("shear stress (Pa)")
+    axes[1].set_ylabel("pressure jump p$_{up}$ − p$_{down}$ (Pa)")
+    axes[1].set_xlabel("position along the leaflet (attachment → tip)")
+    axes[0].legend(fontsize=6, ncol=2)
+    axes[1].legend(fontsize=7)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out, dpi=150)
+    plt.close(fig)
+
+
 def read_history(path: Path) -> dict[str, np.ndarray]:
     with open(path) as f:
         rows = list(csv.DictReader(f))
@@ -249,12 +276,15 @@ def mitral_study(dirs: list[Path], eta: float, height: float, period: float, out
             snap = read_snapshot(path)
             r = post.interface_stress(_mesh_of(snap), snap["u"], snap["p"], snap["gamma_f"], eta)
             s_rel = r["s"] / r["s"].max()
-            ax.plot(s_rel, r["tau_left"], "b" + style, label=f"{n}, upstream side")
-            ax.plot(s_rel, r["tau_right"], "r" + style, label=f"{n}, downstream side")
+            # γ^f runs from the attachment (top wall) to the tip: its left is the downstream side
+            ax.plot(s_rel, r["tau_right"], "b" + style, label=f"{n}, upstream side")
+            ax.plot(s_rel, r["tau_left"], "r" + style, label=f"{n}, downstream side")
             pick = np.linspace(0, len(s_rel) - 1, 5).astype(int)
             result.setdefault(f"wss_{tt}", {})[n] = {
-                "s_rel": s_rel[pick].tolist(), "tau_up": r["tau_left"][pick].tolist(),
-                "tau_down": r["tau_right"][pick].tolist()}
+                "s_rel": s_rel[pick].tolist(), "tau_up": r["tau_right"][pick].tolist(),
+                "tau_down": r["tau_left"][pick].tolist(),
+                "tau_up_rms": float(np.sqrt(np.mean(r["tau_right"] ** 2))),
+                "tau_down_rms": float(np.sqrt(np.mean(r["tau_left"] ** 2)))}
         ax.set_xlabel("position along the leaflet (attachment → tip)")
         ax.set_ylabel("shear stress (Pa)")
         ax.set_title(f"t/T = {tt}", fontsize=9)
@@ -276,9 +306,10 @@ def main(argv=None) -> int:
     ap.add_argument("--times", type=float, nargs="*", default=(0.1, 0.12, 0.3, 0.59))
     ap.add_argument("--release", type=float, nargs="*", default=(0.1165, 0.1175, 0.1185, 0.12))
     ap.add_argument("--mitral", type=Path, nargs="*", help="5.2 study: run folders coarse … fine")
+    ap.add_argument("--eta", type=float, default=4e-3, help="dynamic viscosity (Pa s), Table 2")
     a = ap.parse_args(argv)
     if a.mitral:
-        res = mitral_study([a.run_dir, *a.mitral], eta=4e-3, height=0.01, period=1.0,
+        res = mitral_study([a.run_dir, *a.mitral], eta=a.eta, height=0.01, period=1.0,
                            out=a.run_dir.parent / "mitral_figures")
         print(json.dumps(res, indent=1))
         return 0
@@ -289,6 +320,7 @@ def main(argv=None) -> int:
     if pick(a.times):
         fig_streamlines(pick(a.times), a.window, out / "fig8_streamlines.png")
         fig_pressure(pick(a.times), a.window, out / "fig9_pressure.png")
+        fig_interface(pick(a.times), a.eta, out / "interface_stress.png")
     if pick(a.release):
         fig_multiplier(pick(a.release), out / "fig10_lambda_x.png")
     if (a.run_dir / "history.csv").is_file():

@@ -401,8 +401,12 @@ class FSISimulation:
                       f"dp={q['dp']:.2f} Pa tri {q['triangles']} cpl {q['coupling_edges']} "
                       f"{q['t_step']:.2f} s")
         hist.close()
-        if rank == 0 and rows:
-            io.write_json(self.out / "summary.json", summary(rows, perf_counter() - wall))
+        if rows:
+            summ = summary(rows, perf_counter() - wall)
+            if rank == 0:
+                io.write_json(self.out / "summary.json", summ)
+            for k, v in summ.items():
+                self._say(f"  {k:>20s} = {v}")
         return rows
 
 
