@@ -27,9 +27,11 @@ Our reading of the rule, made robust and deterministic:
   first along the curve as the roots; a stretch along a wall that runs to the curve end
   takes that end, so the curve reaches it (unless the first intersection is within ε̂
   of a vertex and the end is not: that vertex moves onto it, and the next pass gives the
-  edge left the end).  With every wall vertex under a stretch a
-  vertex hit, consecutive γ^f points on the wall are joined by wall edge pieces (any
-  point of the edge's stretch lies on its one wall triangle, as do its chain neighbours).
+  edge left the end); likewise a stretch's exit wins over the first intersection when
+  only the exit is within ε̂ of a vertex not on γ^s.  With every wall vertex under a
+  stretch a vertex hit, consecutive γ^f points on the wall are joined by wall edge
+  pieces (any point of the edge's stretch lies on its one wall triangle, as do its chain
+  neighbours).
 * Shifts are made in passes: intersect, then process the candidate edges (ε < ε̂ or
   ε > 1 − ε̂) nearest-vertex-first (ties by edge number); the near vertex moves onto the
   intersection unless it is already on γ^s (each vertex moves at most once), it is a
@@ -132,6 +134,12 @@ def _near_end(px, py, ex, ey, r2):
         if r2[k] > 0.0 and (px - ex[k]) ** 2 + (py - ey[k]) ** 2 <= r2[k]:
             return k
     return -1
+
+
+@njit(cache=True)
+def _eps_movable(t, a, b, on_seg, eps_hat):
+    """Whether a cut at t moves a vertex not yet on γ^s by the ε̂ rule (shape aside)."""
+    return (t < eps_hat and on_seg[a] < 0) or (t > 1.0 - eps_hat and on_seg[b] < 0)
 
 
 @njit(cache=True)
@@ -258,7 +266,11 @@ def edge_cuts(P, E, S, sbox, on_seg, on_s, ebound, end_g, end_s, seg_next, eps_h
                 if i == 1 and hit[e] == k:
                     end_wins[e] = True
                 continue
-            if sbest[e, i] < best[e]:
+            # the exit also wins if only it is within ε̂ of a free vertex: that vertex
+            # moves onto it and the curve leaves the wall from the vertex (else it can
+            # cross the wall triangle's edge it came in by, one crossing lost)
+            if sbest[e, i] < best[e] or (i == 1 and _eps_movable(t, a, b, on_seg, eps_hat)
+                                         and not _eps_movable(tt[e], a, b, on_seg, eps_hat)):
                 best[e] = sbest[e, i]
                 cut[e] = True
                 tt[e] = t
