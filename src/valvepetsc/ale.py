@@ -29,7 +29,7 @@ from valvepetsc.cutcell.adapt import AdaptedMesh
 from valvepetsc.cutcell.curve import CutCellError
 from valvepetsc.cutcell.intersect import vertex_kinds
 from valvepetsc.cutcell.locate import Locator, p2_map
-from valvepetsc.cutcell.smooth import SmoothingOptions, layers_from, vertex_graph
+from valvepetsc.cutcell.smooth import SmoothingOptions, layers_from, vertex_graph, weighted_sum
 
 AUX_SMOOTHING = SmoothingOptions(layers=3, iterations=2)
 
@@ -48,15 +48,7 @@ def _smooth_displacement(P0, D, T, tptr, tidx, nptr, nidx, movable, layer, weigh
         for v in range(nv):
             if not movable[v]:
                 continue
-            sw = 0.0
-            sx = 0.0
-            sy = 0.0
-            for q in range(nptr[v], nptr[v + 1]):
-                w = nidx[q]
-                wk = weights[min(layer[w], weights.shape[0] - 1)]
-                sw += wk
-                sx += wk * D[w, 0]
-                sy += wk * D[w, 1]
+            sw, sx, sy = weighted_sum(D, v, nptr, nidx, layer, weights)
             dx = sx / sw
             dy = sy / sw
             if dx == D[v, 0] and dy == D[v, 1]:

@@ -139,6 +139,22 @@ def _star(P, T, tptr, tidx, v, x, y):
 
 
 @njit(cache=True)
+def weighted_sum(V, v, nptr, nidx, layer, weights):
+    """Σ w_k, Σ w_k V_k (x, y) over the neighbours k of vertex ``v`` (Eq. 17); the weight of
+    a neighbour is ``weights`` at its layer (the last entry repeats)."""
+    sw = 0.0
+    sx = 0.0
+    sy = 0.0
+    for q in range(nptr[v], nptr[v + 1]):
+        w = nidx[q]
+        wk = weights[min(layer[w], weights.shape[0] - 1)]
+        sw += wk
+        sx += wk * V[w, 0]
+        sy += wk * V[w, 1]
+    return sw, sx, sy
+
+
+@njit(cache=True)
 def smooth(P, T, tptr, tidx, nptr, nidx, movable, layer, weights, iterations,
            keep_quality, min_area):
     """Eq. 17 sweeps over the ``movable`` vertices (in place); returns moves made."""
@@ -150,15 +166,7 @@ def smooth(P, T, tptr, tidx, nptr, nidx, movable, layer, weights, iterations,
         for v in range(nv):
             if not movable[v]:
                 continue
-            sw = 0.0
-            sx = 0.0
-            sy = 0.0
-            for q in range(nptr[v], nptr[v + 1]):
-                w = nidx[q]
-                wk = weights[min(layer[w], weights.shape[0] - 1)]
-                sw += wk
-                sx += wk * P[w, 0]
-                sy += wk * P[w, 1]
+            sw, sx, sy = weighted_sum(P, v, nptr, nidx, layer, weights)
             if sw == 0.0:
                 continue
             x = sx / sw
