@@ -51,3 +51,28 @@ def test_check_accepts_shipped_runs():
     for f in sorted(Path("runs").glob("*.toml")):
         p = subprocess.run([sys.executable, "-m", "valvepetsc", "check", str(f)], capture_output=True, text=True)
         assert p.returncode == 0, (f, p.stderr)
+
+
+SLAB = Path("runs/slab_contact.toml").read_text()
+FSI_CASES = {
+    "solid outside": (SLAB.replace('tip = ["9 cm", "0.1 cm"]', 'tip = ["9 cm", "-0.1 cm"]'), "lies outside the fluid domain"),
+    "eps_hat 0.5": (SLAB.replace("eps_hat = 0.2", "eps_hat = 0.5"), "eps_hat: must lie in (0, 0.5)"),
+    "eps_hat 0": (SLAB.replace("eps_hat = 0.2", "eps_hat = 0"), "eps_hat: must lie in (0, 0.5)"),
+    "negative G": (SLAB.replace('G = "1.2 MPa"', 'G = "-1.2 MPa"'), "G: must be > 0"),
+    "unknown solid side": (SLAB.replace('coupled = "right"', 'coupled = "upper"'), "unknown"),
+    "unknown contact wall": (SLAB.replace('wall = "axis"', 'wall = "floor"'), "unknown boundary 'floor'"),
+    "steady fsi": (re.sub(r"\[time\][^\[]*", "[time]\nsteady = true\n\n", SLAB), "time-dependent"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(FSI_CASES))
+def test_bad_fsi_input(tmp_path, case):
+    text, message = FSI_CASES[case]
+    f = tmp_path / "case.toml"
+    f.write_text(text.replace('file = "meshes/slab.msh"', f'file = "{tmp_path}/m.msh"'))
+    p = subprocess.run([sys.executable, "-m", "valvepetsc", "run", str(f)],
+                       capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    lines = p.stderr.strip().splitlines()
+    assert p.returncode == 2, p.stderr
+    assert len(lines) == 1 and message in lines[0], p.stderr
+    assert not (tmp_path / "out").exists()
