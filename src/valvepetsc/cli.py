@@ -38,11 +38,12 @@ def main(argv: list[str] | None = None) -> int:
     from valvepetsc.config import ConfigError
     from valvepetsc.mesh import MeshError
 
+    from valvepetsc.io import FolderInUse
     from valvepetsc.timestepping import StepFailure
 
     try:
         return _dispatch(cmd, own)
-    except (ConfigError, MeshError) as e:
+    except (ConfigError, MeshError, FolderInUse) as e:
         print(f"valvepetsc: error: {e}", file=sys.stderr)
         return 2
     except StepFailure as e:
@@ -65,7 +66,11 @@ def _dispatch(cmd: str, own: list[str]) -> int:
             return 0
         from valvepetsc.experiments import simulation
 
-        simulation(run).run()
+        from valvepetsc.io import claim
+
+        sim = simulation(run)
+        with claim(run.output, sim.comm):
+            sim.run()
         return 0
     if cmd == "mesh":
         if len(own) != 2:

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import csv
 import json
+import os
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -142,3 +144,46 @@ class History:
     def close(self) -> None:
         if self.rank == 0:
             self._f.close()
+
+
+class FolderInUse(RuntimeError):
+    """Another live run writes into the same output folder."""
+
+
+@contextmanager
+def claim(folder: str | Path, comm):
+    """Hold ``folder/.lock`` (our PID) for the duration of a run.  Collective.
+
+    A second run into the same folder would truncate the first one's files; it is refused
+    while the first is alive (a stale lock of a dead process is taken over).
+    """
+    lock = Path(folder) / ".lock"
+    err = None
+    if comm.rank == 0:
+        lock.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            other = int(lock.read_text().strip() or 0) if lock.is_file() else 0
+        except ValueError:
+            other = 0
+        if other and other != os.getpid() and _alive(other):
+            err = f"output folder {folder} is in use by process {other}"
+        else:
+            lock.write_text(str(os.getpid()))
+    err = comm.bcast(err)
+    if err:
+        raise FolderInUse(err)
+    try:
+        yield
+    finally:
+        if comm.rank == 0:
+            lock.unlink(missing_ok=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True

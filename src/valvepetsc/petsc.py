@@ -31,7 +31,8 @@ DEFAULTS = MappingProxyType(
     }
 )
 
-EVENTS = {name: PETSc.Log.Event(name) for name in ("adapt", "map", "assemble", "factorise", "solve")}
+#: our phases in ``-log_view`` (factorisation and solves are PETSc's MatLUFactor*, MatSolve)
+EVENTS = {name: PETSc.Log.Event(name) for name in ("adapt", "map", "assemble")}
 
 
 def _key(name: str) -> str:

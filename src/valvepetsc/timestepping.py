@@ -10,6 +10,7 @@ in the checkpoint.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from time import perf_counter
@@ -33,6 +34,7 @@ from valvepetsc.fluid import FluidTerm, VelocityConditions, fluid_sizes, natural
 from valvepetsc.fsi import Coupling, coupling_terms
 from valvepetsc.layout import Layout
 from valvepetsc.mesh import MeshError, TriMesh
+from valvepetsc.petsc import EVENTS
 from valvepetsc.muscle import ChordTerm
 from valvepetsc.solid import ContactTerm, SolidTerm
 from valvepetsc.solidmesh import SolidMesh, from_quads, strip
@@ -219,10 +221,11 @@ class FSISimulation:
         xs = st.xs + dt * us[:nn2].reshape(-1, 2)
         a = st.a + dt * us[nn2] if chord else st.a
         t1 = perf_counter()
-        new = self._adapt(xs)
+        with _event("adapt"):
+            new = self._adapt(xs)
         t2 = perf_counter()
-        u = fluid.velocity(x).copy()
-        u_new, u_grid = ale_map(am, u, dt, new)
+        with _event("map"):
+            u_new, u_grid = ale_map(am, fluid.velocity(x).copy(), dt, new)
         t3 = perf_counter()
         nxt = State(st.step + 1, t, xs, us, x[layout.field_slice("ps")].copy(),
                     x[layout.field_slice("lc")].copy(), u_new, u_grid, a)
@@ -442,6 +445,16 @@ def summary(rows: list[dict], wall: float) -> dict:
     out["time_split_s"] = split
     out["factor_solve_share"] = (split["t_factor"] + split["t_solve"]) / max(split["t_step"], 1e-300)
     return out
+
+
+@contextmanager
+def _event(name: str):
+    """Time a phase as a PETSc log event (shown by ``-log_view``)."""
+    EVENTS[name].begin()
+    try:
+        yield
+    finally:
+        EVENTS[name].end()
 
 
 def _event_time(names) -> float:

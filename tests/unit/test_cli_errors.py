@@ -1,5 +1,6 @@
 """Bad input: one clear line on stderr, exit status 2, no traceback, nothing written."""
 
+import os
 import re
 import subprocess
 import sys
@@ -76,3 +77,13 @@ def test_bad_fsi_input(tmp_path, case):
     assert p.returncode == 2, p.stderr
     assert len(lines) == 1 and message in lines[0], p.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_output_folder_in_use_is_refused(tmp_path):
+    out = tmp_path / "out" / "dfg_2d1"
+    out.mkdir(parents=True)
+    (out / ".lock").write_text(str(os.getpid()))  # a live process holds it
+    (out / "results.json").write_text("keep")
+    p = run_cli(tmp_path, BASE, "run")
+    assert p.returncode == 2 and "in use by process" in p.stderr, p.stderr
+    assert (out / "results.json").read_text() == "keep"
