@@ -142,10 +142,10 @@ class Coupling:
         fe = self.ends
         mesh = self._mesh
         t = fe.triangle
-        coords = mesh.cell_coords()[t:t + 1]
-        X = _invert_p2(coords[0], np.asarray(fe.point, float))
+        coords = np.concatenate([mesh.points[mesh.triangles[t]], mesh.midpoints[mesh.tri_edges[t]]])
+        X = _invert_p2(coords, np.asarray(fe.point, float))
         phi, _ = elements.p2plus(X[None])
-        nodes = mesh.cell_nodes()[t]
+        nodes = np.concatenate([mesh.triangles[t], mesh.nv + mesh.tri_edges[t], [mesh.nv + mesh.ne + t]])
         tip = self.chain_nodes[-1]
         nd = 14 + 2 + 2
         A = np.zeros((1, nd, nd))
