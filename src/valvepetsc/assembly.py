@@ -42,70 +42,115 @@ class Pattern:
 
 
 def build_pattern(n: int, r0: int, r1: int, dofs_list: Sequence[np.ndarray]) -> Pattern:
-    """Build the CSR pattern of rows ``[r0, r1)`` from the terms' dof arrays."""
+    """Build the CSR pattern of rows ``[r0, r1)`` from the terms' dof arrays.
+
+    The diagonal is always in the pattern (it carries the Dirichlet rows).
+    """
     nown = r1 - r0
-    cells, rows, R, C, sizes = [], [], [], [], []
+    cells, rows, cols = [], [], []
     for dofs in dofs_list:
         dofs = np.asarray(dofs, dtype=np.int64)
         owned = (dofs >= r0) & (dofs < r1)
         c = np.flatnonzero(owned.any(axis=1))
-        d = dofs[c]
-        r = np.where(owned[c], d - r0, -1)
+        d = np.ascontiguousarray(dofs[c])
         cells.append(c)
-        rows.append(r)
-        k, nd = d.shape
-        rr = np.broadcast_to(r[:, :, None], (k, nd, nd))
-        cc = np.broadcast_to(d[:, None, :], (k, nd, nd))
-        R.append(np.where(cc >= 0, rr, -1).ravel())
-        C.append(cc.ravel())
-        sizes.append((k, nd))
-    diag = np.arange(nown, dtype=np.int64)
-    R.append(diag)
-    C.append(diag + r0)
-    indptr, indices, slot = _csr(nown, np.concatenate(R), np.concatenate(C))
-    slots, at = [], 0
-    for k, nd in sizes:
-        slots.append(slot[at:at + k * nd * nd].reshape(k, nd, nd))
-        at += k * nd * nd
-    return Pattern(n, r0, r1, indptr.astype(np.int32), indices.astype(np.int32), slot[at:],
-                   tuple(cells), tuple(rows), tuple(slots))
+        rows.append(np.where(owned[c], d - r0, -1))
+        cols.append(d)
+    diag = np.arange(nown, dtype=np.int64).reshape(-1, 1)
+    blocks = list(zip(rows, cols)) + [(diag, diag + r0)]
+    count = np.zeros(nown + 1, dtype=np.int64)
+    for r, d in blocks:
+        _count_entries(r, d, count)
+    start = np.cumsum(count)
+    bucket = np.empty(start[-1], dtype=np.int32)
+    fill = start[:-1].copy()
+    for r, d in blocks:
+        _fill_entries(r, d, fill, bucket)
+    indptr, indices, where = _distinct_sorted(n, start, bucket)
+    fill = start[:-1].copy()
+    slots = tuple(_slots(r, d, fill, where) for r, d in blocks)
+    return Pattern(n, r0, r1, indptr.astype(np.int32), indices, slots[-1].reshape(-1),
+                   tuple(cells), tuple(rows), slots[:-1])
 
 
 @njit(cache=True)
-def _csr(nown, R, C):
-    """CSR of the (row, col) entries (R < 0: none) and each entry's slot (counting sort by
-    row, then a small sort per row)."""
-    m = R.size
-    count = np.zeros(nown + 1, dtype=np.int64)
-    for e in range(m):
-        if R[e] >= 0:
-            count[R[e] + 1] += 1
-    start = np.cumsum(count)
-    bucket = np.empty(start[nown], dtype=np.int64)
-    fill = start[:nown].copy()
-    for e in range(m):
-        r = R[e]
-        if r >= 0:
-            bucket[fill[r]] = e
-            fill[r] += 1
-    slot = np.full(m, -1, dtype=np.int64)
+def _count_entries(rows, cols, count):
+    """count[r + 1] += the number of columns an element gives its owned row r."""
+    for e in range(rows.shape[0]):
+        m = 0
+        for j in range(cols.shape[1]):
+            if cols[e, j] >= 0:
+                m += 1
+        for i in range(rows.shape[1]):
+            if rows[e, i] >= 0:
+                count[rows[e, i] + 1] += m
+
+
+@njit(cache=True)
+def _fill_entries(rows, cols, fill, bucket):
+    """Append each element's columns to the buckets of its owned rows."""
+    for e in range(rows.shape[0]):
+        for i in range(rows.shape[1]):
+            r = rows[e, i]
+            if r < 0:
+                continue
+            at = fill[r]
+            for j in range(cols.shape[1]):
+                if cols[e, j] >= 0:
+                    bucket[at] = cols[e, j]
+                    at += 1
+            fill[r] = at
+
+
+@njit(cache=True)
+def _distinct_sorted(n, start, bucket):
+    """Per row, the distinct columns of its bucket in increasing order (CSR), and the CSR
+    slot of every bucket entry."""
+    nown = start.size - 1
+    seen = np.full(n, -1, dtype=np.int64)  # the last row that met the column, then nown + slot
     indptr = np.zeros(nown + 1, dtype=np.int64)
-    indices = np.empty(start[nown], dtype=np.int64)
+    indices = np.empty(start[nown], dtype=np.int32)
+    where = np.empty(start[nown], dtype=np.int32)
     nnz = 0
     for r in range(nown):
-        ids = bucket[start[r]:start[r + 1]]
-        cols = C[ids]
-        order = np.argsort(cols)
-        last = -1
-        for q in order:
-            c = cols[q]
-            if c != last:
-                indices[nnz] = c
+        lo = nnz
+        for p in range(start[r], start[r + 1]):
+            c = bucket[p]
+            if seen[c] != r:
+                seen[c] = r
+                at = nnz  # insertion sort: rows hold a few dozen columns
+                while at > lo and indices[at - 1] > c:
+                    indices[at] = indices[at - 1]
+                    at -= 1
+                indices[at] = c
                 nnz += 1
-                last = c
-            slot[ids[q]] = nnz - 1
+        for s in range(lo, nnz):
+            seen[indices[s]] = nown + s
+        for p in range(start[r], start[r + 1]):
+            where[p] = seen[bucket[p]] - nown
         indptr[r + 1] = nnz
-    return indptr, indices[:nnz], slot
+    return indptr, indices[:nnz], where
+
+
+@njit(cache=True)
+def _slots(rows, cols, fill, where):
+    """CSR slot of every element entry (−1 where the row is not owned or the column
+    unused), walking the buckets in the order :func:`_fill_entries` filled them."""
+    k, nd = rows.shape
+    nc = cols.shape[1]
+    slots = np.full((k, nd, nc), -1, dtype=np.int64)
+    for e in range(k):
+        for i in range(nd):
+            r = rows[e, i]
+            if r < 0:
+                continue
+            at = fill[r]
+            for j in range(nc):
+                if cols[e, j] >= 0:
+                    slots[e, i, j] = where[at]
+                    at += 1
+            fill[r] = at
+    return slots
 
 
 @njit(cache=True)

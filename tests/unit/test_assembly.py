@@ -1,0 +1,49 @@
+"""The CSR pattern and scatter against a dense sum of the same element arrays."""
+
+import numpy as np
+import pytest
+
+from valvepetsc.assembly import build_pattern, scatter
+
+
+def dense_sum(n, dofs_list, arrays):
+    A = np.zeros((n, n))
+    b = np.zeros(n)
+    for dofs, (Ae, be) in zip(dofs_list, arrays):
+        for d, a, f in zip(dofs, Ae, be):
+            used = d >= 0
+            A[np.ix_(d[used], d[used])] += a[np.ix_(used, used)]
+            np.add.at(b, d[used], f[used])
+    return A, b
+
+
+@pytest.mark.parametrize("r0, r1", [(0, 60), (17, 41)])
+def test_pattern_scatter_matches_dense(r0, r1):
+    rng = np.random.default_rng(3)
+    n = 60
+    dofs_list = [rng.choice(n, size=(25, 7), replace=True),
+                 np.where(rng.random((9, 4)) < 0.3, -1, rng.integers(0, n, (9, 4)))]
+    for d in dofs_list:  # an element never names a dof twice
+        for row in d:
+            _, first = np.unique(row, return_index=True)
+            dup = np.setdiff1d(np.arange(len(row)), first)
+            row[dup] = -1
+    arrays = [(rng.standard_normal((len(d), d.shape[1], d.shape[1])),
+               rng.standard_normal(d.shape)) for d in dofs_list]
+    p = build_pattern(n, r0, r1, dofs_list)
+    data = np.zeros(len(p.indices))
+    F = np.zeros(r1 - r0)
+    for (Ae, be), cells, rows, slots in zip(arrays, p.cells, p.rows, p.slots):
+        scatter(data, F, rows, slots, Ae[cells], be[cells])
+    A, b = dense_sum(n, dofs_list, arrays)
+    A_csr = np.zeros((r1 - r0, n))
+    for r in range(r1 - r0):
+        cols = p.indices[p.indptr[r]:p.indptr[r + 1]]
+        assert np.all(np.diff(cols) > 0), "columns sorted and distinct"
+        A_csr[r, cols] = data[p.indptr[r]:p.indptr[r + 1]]
+        assert p.indices[p.diag[r]] == r0 + r
+    assert np.allclose(A_csr, A[r0:r1], atol=1e-13)
+    assert np.allclose(F, b[r0:r1], atol=1e-13)
+    # exactly the entries that elements touch, plus the diagonal
+    touched = (A[r0:r1] != 0) | (np.arange(n)[None, :] == np.arange(r0, r1)[:, None])
+    assert (p.indptr[-1]) == touched.sum()
