@@ -17,7 +17,7 @@ from valvepetsc.kernels.tensor import p1disc_basis, p2_jacobian, physical_gradie
 NDOF = 17
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={"reassoc", "contract"})
 def fluid_cells(coords, ue, uold, ugrid, pe, xc, h, force, rho, eta, inv_dt,
                 qw, phi, dphi, geo, dgeo, A, b):
     """Fill A (k, 17, 17) and b (k, 17) for cells with geometry ``coords`` (k, 6, 2).
@@ -25,79 +25,105 @@ def fluid_cells(coords, ue, uold, ugrid, pe, xc, h, force, rho, eta, inv_dt,
     ``ue, uold, ugrid`` (k, 7, 2) nodal velocities, ``pe`` (k, 3), ``force`` (k, nq, 2)
     body force per volume at the quadrature points; ``qw, phi, dphi, geo, dgeo`` the
     reference rule and tabulations.
+
+    The quadrature loop fills per-point factors with the point index last; the Jacobian
+    entries are then sums over points, which vectorise.
     """
     k = coords.shape[0]
     nq = qw.shape[0]
     J = np.empty((2, 2))
     G = np.empty((7, 2))
     psi = np.empty(3)
-    gu = np.empty((2, 2))
-    adv = np.empty(7)
-    eg0 = np.empty(7)
-    eg1 = np.empty(7)
+    phiT = np.ascontiguousarray(phi[:, :7].T)  # (7, nq)
+    wf = np.empty((7, nq))  # test function φ_i dx
+    wg0 = np.empty((7, nq))  # ∂φ_i/∂x dx
+    wg1 = np.empty((7, nq))
+    adv = np.empty((7, nq))  # ρ (φ_j/Δt + c·∇φ_j)
+    eg0 = np.empty((7, nq))  # η ∂φ_j/∂x
+    eg1 = np.empty((7, nq))
+    gu = np.empty((4, nq))  # ρ ∂u_c/∂x_d, cd = 00, 01, 10, 11
+    ps = np.empty((3, nq))  # ψ_m
     for e in range(k):
-        Ae = A[e]
-        be = b[e]
-        Ae[:, :] = 0.0
-        be[:] = 0.0
+        for i in range(NDOF):
+            b[e, i] = 0.0
         for q in range(nq):
-            det = p2_jacobian(coords[e], dgeo[q], J)
+            det = p2_jacobian(coords, e, dgeo, q, J)
             dx = qw[q] * abs(det)
-            physical_gradients(dphi[q], J, det, G)
+            physical_gradients(dphi, q, J, det, G)
             x0 = 0.0
             x1 = 0.0
             for m in range(6):
                 x0 += geo[q, m] * coords[e, m, 0]
                 x1 += geo[q, m] * coords[e, m, 1]
-            p1disc_basis(x0, x1, xc[e], h[e], psi)
+            p1disc_basis(x0, x1, xc, h, e, psi)
             u0 = u1 = uo0 = uo1 = w0 = w1 = 0.0
-            gu[:, :] = 0.0
+            g00 = g01 = g10 = g11 = 0.0  # ∂u_c/∂x_d
             for a in range(7):
                 f = phi[q, a]
-                u0 += f * ue[e, a, 0]
-                u1 += f * ue[e, a, 1]
+                ua0 = ue[e, a, 0]
+                ua1 = ue[e, a, 1]
+                u0 += f * ua0
+                u1 += f * ua1
                 uo0 += f * uold[e, a, 0]
                 uo1 += f * uold[e, a, 1]
                 w0 += f * ugrid[e, a, 0]
                 w1 += f * ugrid[e, a, 1]
-                for c in range(2):
-                    gu[c, 0] += ue[e, a, c] * G[a, 0]
-                    gu[c, 1] += ue[e, a, c] * G[a, 1]
+                g00 += ua0 * G[a, 0]
+                g01 += ua0 * G[a, 1]
+                g10 += ua1 * G[a, 0]
+                g11 += ua1 * G[a, 1]
             p = psi[0] * pe[e, 0] + psi[1] * pe[e, 1] + psi[2] * pe[e, 2]
             c0 = u0 - w0
             c1 = u1 - w1
-            div = gu[0, 0] + gu[1, 1]
+            div = g00 + g11
             # momentum residual per component, applied to φ_i and ∇φ_i
-            rm0 = rho * (inv_dt * (u0 - uo0) + c0 * gu[0, 0] + c1 * gu[0, 1]) - force[e, q, 0]
-            rm1 = rho * (inv_dt * (u1 - uo1) + c0 * gu[1, 0] + c1 * gu[1, 1]) - force[e, q, 1]
-            s00 = 2.0 * eta * gu[0, 0] - p
-            s11 = 2.0 * eta * gu[1, 1] - p
-            s01 = eta * (gu[0, 1] + gu[1, 0])
-            for j in range(7):  # parts of the Jacobian that depend on j only
-                adv[j] = rho * (inv_dt * phi[q, j] + c0 * G[j, 0] + c1 * G[j, 1])
-                eg0[j] = eta * G[j, 0]
-                eg1[j] = eta * G[j, 1]
+            rm0 = rho * (inv_dt * (u0 - uo0) + c0 * g00 + c1 * g01) - force[e, q, 0]
+            rm1 = rho * (inv_dt * (u1 - uo1) + c0 * g10 + c1 * g11) - force[e, q, 1]
+            s00 = 2.0 * eta * g00 - p
+            s11 = 2.0 * eta * g11 - p
+            s01 = eta * (g01 + g10)
             for i in range(7):
                 fi = phi[q, i] * dx
                 gi0 = G[i, 0] * dx
                 gi1 = G[i, 1] * dx
-                be[2 * i] += rm0 * fi + s00 * gi0 + s01 * gi1
-                be[2 * i + 1] += rm1 * fi + s01 * gi0 + s11 * gi1
-                rf00 = rho * fi * gu[0, 0]
-                rf01 = rho * fi * gu[0, 1]
-                rf10 = rho * fi * gu[1, 0]
-                rf11 = rho * fi * gu[1, 1]
-                for j in range(7):
-                    fj = phi[q, j]
-                    diag = fi * adv[j] + gi0 * eg0[j] + gi1 * eg1[j]
-                    Ae[2 * i, 2 * j] += diag + rf00 * fj + gi0 * eg0[j]
-                    Ae[2 * i, 2 * j + 1] += rf01 * fj + gi1 * eg0[j]
-                    Ae[2 * i + 1, 2 * j] += rf10 * fj + gi0 * eg1[j]
-                    Ae[2 * i + 1, 2 * j + 1] += diag + rf11 * fj + gi1 * eg1[j]
-                for m in range(3):
-                    Ae[2 * i, 14 + m] -= psi[m] * gi0
-                    Ae[2 * i + 1, 14 + m] -= psi[m] * gi1
-                    Ae[14 + m, 2 * i] -= psi[m] * gi0
-                    Ae[14 + m, 2 * i + 1] -= psi[m] * gi1
+                b[e, 2 * i] += rm0 * fi + s00 * gi0 + s01 * gi1
+                b[e, 2 * i + 1] += rm1 * fi + s01 * gi0 + s11 * gi1
+                wf[i, q] = fi
+                wg0[i, q] = gi0
+                wg1[i, q] = gi1
+                adv[i, q] = rho * (inv_dt * phi[q, i] + c0 * G[i, 0] + c1 * G[i, 1])
+                eg0[i, q] = eta * G[i, 0]
+                eg1[i, q] = eta * G[i, 1]
+            gu[0, q] = rho * g00
+            gu[1, q] = rho * g01
+            gu[2, q] = rho * g10
+            gu[3, q] = rho * g11
             for m in range(3):
-                be[14 + m] -= psi[m] * div * dx
+                ps[m, q] = psi[m]
+                b[e, 14 + m] -= psi[m] * div * dx
+        # ∂R_ic/∂u_jd = Σ_q [ρ(φ_j/Δt + c·∇φ_j) φ_i + ρ ∂_d u_c φ_j φ_i
+        #               + η ∇φ_j·∇φ_i δ_cd + η ∂_c φ_j ∂_d φ_i] dx   (d: the δ_cd part)
+        for i in range(7):
+            for j in range(7):
+                k00 = k01 = k10 = k11 = 0.0
+                for q in range(nq):
+                    d = wf[i, q] * adv[j, q] + wg0[i, q] * eg0[j, q] + wg1[i, q] * eg1[j, q]
+                    fij = wf[i, q] * phiT[j, q]
+                    k00 += d + gu[0, q] * fij + wg0[i, q] * eg0[j, q]
+                    k01 += gu[1, q] * fij + wg1[i, q] * eg0[j, q]
+                    k10 += gu[2, q] * fij + wg0[i, q] * eg1[j, q]
+                    k11 += d + gu[3, q] * fij + wg1[i, q] * eg1[j, q]
+                A[e, 2 * i, 2 * j] = k00
+                A[e, 2 * i, 2 * j + 1] = k01
+                A[e, 2 * i + 1, 2 * j] = k10
+                A[e, 2 * i + 1, 2 * j + 1] = k11
+            for m in range(3):
+                b0 = b1 = 0.0
+                for q in range(nq):
+                    b0 += ps[m, q] * wg0[i, q]
+                    b1 += ps[m, q] * wg1[i, q]
+                A[e, 2 * i, 14 + m] = A[e, 14 + m, 2 * i] = -b0
+                A[e, 2 * i + 1, 14 + m] = A[e, 14 + m, 2 * i + 1] = -b1
+        for m in range(3):
+            for n in range(3):
+                A[e, 14 + m, 14 + n] = 0.0
