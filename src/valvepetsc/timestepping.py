@@ -229,7 +229,7 @@ class FSISimulation:
         t3 = perf_counter()
         nxt = State(st.step + 1, t, xs, us, x[layout.field_slice("ps")].copy(),
                     x[layout.field_slice("lc")].copy(), u_new, u_grid, a)
-        q = self._quantities(am, x, layout, fluid, contact, coupling, xs, t)
+        q = self._quantities(am, x, layout, fluid, contact, coupling, st.xs, xs, t)
         q.update(chord.state(x) if chord else NO_MUSCLE)
         ev1 = {k: _event_time(v) for k, v in LU_EVENTS.items()}
         q.update(step=nxt.step, t=t, dt=dt, triangles=am.mesh.nt,
@@ -242,7 +242,7 @@ class FSISimulation:
         return nxt, new, q
 
     # -- derived quantities ----------------------------------------------------------------
-    def _quantities(self, am, x, layout, fluid, contact, coupling, xs, t) -> dict:
+    def _quantities(self, am, x, layout, fluid, contact, coupling, xs_old, xs, t) -> dict:
         mesh = am.mesh
         u, p = fluid.velocity(x), fluid.pressure(x)
         lo, hi = self.base.points.min(axis=0), self.base.points.max(axis=0)
@@ -262,12 +262,16 @@ class FSISimulation:
         q["q_in"] = post.flux_x(mesh, u, lo[0] + 1e-9 * (hi[0] - lo[0]), lo[1], hi[1])
         fx = self.cfg.post.flux_x
         q["q_section"] = post.flux_x(mesh, u, fx, lo[1], hi[1]) if fx is not None else float("nan")
-        q["q_swept"] = self._swept(x[layout.field_slice("us")][: 2 * self.solid.nn].reshape(-1, 2), xs)
+        q["q_swept"] = self._swept(x[layout.field_slice("us")][: 2 * self.solid.nn].reshape(-1, 2), xs_old)
         q["leak"] = q["q_section"] - q["q_swept"]
         return q
 
     def _swept(self, us: np.ndarray, xs: np.ndarray) -> float:
-        """∫_γs u_s·n ds with n into the solid (the volume rate the coupled side pushes)."""
+        """∫_γs u_s·n ds with n into the solid (the volume rate the coupled side pushes), on
+        γ^s at tⁿ (``xs``): where the step's coupling ties u_f to u_s, since γ^f is cut
+        there.  On γ^s at tⁿ⁺¹ the same integral differs by O(Δt); near the 5.1 release
+        (fast rotation) by 1.7 % of the inflow while the fluid flux through γ^f matched the
+        section flux to 1e-4 (measured): an artefact of the time level, not a leak."""
         from valvepetsc.fem import q2, quadrature
 
         part = self.solid.part(self.side)

@@ -46,6 +46,16 @@ def cell_boxes(coords):
 
 
 @njit(cache=True)
+def _cells_of_box(boxes, t, geo, nx, ny):
+    """The range of grid cells (i0, i1, j0, j1) that box ``t`` overlaps."""
+    i0 = min(nx - 1, max(0, int((boxes[t, 0] - geo[0]) / geo[2])))
+    i1 = min(nx - 1, max(0, int((boxes[t, 2] - geo[0]) / geo[2])))
+    j0 = min(ny - 1, max(0, int((boxes[t, 1] - geo[1]) / geo[3])))
+    j1 = min(ny - 1, max(0, int((boxes[t, 3] - geo[1]) / geo[3])))
+    return i0, i1, j0, j1
+
+
+@njit(cache=True)
 def build_grid(boxes, active):
     """Uniform grid over the boxes of the active cells: (origin+size (4,), dims (2,), ptr, idx)."""
     nt = boxes.shape[0]
@@ -78,10 +88,7 @@ def build_grid(boxes, active):
     for t in range(nt):
         if not active[t]:
             continue
-        i0 = min(nx - 1, max(0, int((boxes[t, 0] - x0) / geo[2])))
-        i1 = min(nx - 1, max(0, int((boxes[t, 2] - x0) / geo[2])))
-        j0 = min(ny - 1, max(0, int((boxes[t, 1] - y0) / geo[3])))
-        j1 = min(ny - 1, max(0, int((boxes[t, 3] - y0) / geo[3])))
+        i0, i1, j0, j1 = _cells_of_box(boxes, t, geo, nx, ny)
         for j in range(j0, j1 + 1):
             for i in range(i0, i1 + 1):
                 count[j * nx + i + 1] += 1
@@ -91,10 +98,7 @@ def build_grid(boxes, active):
     for t in range(nt):
         if not active[t]:
             continue
-        i0 = min(nx - 1, max(0, int((boxes[t, 0] - x0) / geo[2])))
-        i1 = min(nx - 1, max(0, int((boxes[t, 2] - x0) / geo[2])))
-        j0 = min(ny - 1, max(0, int((boxes[t, 1] - y0) / geo[3])))
-        j1 = min(ny - 1, max(0, int((boxes[t, 3] - y0) / geo[3])))
+        i0, i1, j0, j1 = _cells_of_box(boxes, t, geo, nx, ny)
         for j in range(j0, j1 + 1):
             for i in range(i0, i1 + 1):
                 c = j * nx + i
