@@ -1,61 +1,81 @@
-"""Where an FSI time step's time goes (experiment 5.1): adapt, map, assemble, factorise,
-solve, and the rest (set-up of the step's system and post-processing).
+"""Where an FSI time step's time goes (experiment 5.1): adapt, map, assemble, the MUMPS
+analysis (MatLUFactorSym) and numeric factorisation (MatLUFactorNum), the triangular
+solves, and the rest (set-up of the step's system and post-processing).
 
-    .venv/bin/python bench/bench_step.py [--steps 40] [--start 0]
+    .venv/bin/python bench/bench_step.py [--steps 40] [--warmup 3] [--run FILE] [PETSc options]
     mpirun -n 2 .venv/bin/python bench/bench_step.py
 
 The first steps (JIT warm-up, numba cache load) are excluded from the averages.
 """
 
 import argparse
+import sys
 import tempfile
 from dataclasses import replace
 from pathlib import Path
-from time import perf_counter
+from time import perf_counter, process_time
 
 import petsc4py
 
-petsc4py.init()
+ap = argparse.ArgumentParser()
+ap.add_argument("--steps", type=int, default=40)
+ap.add_argument("--warmup", type=int, default=3)
+ap.add_argument("--run", default="runs/slab_contact.toml")
+ARGS, PETSC_ARGS = ap.parse_known_args()
+petsc4py.init([sys.argv[0], *PETSC_ARGS])
 from mpi4py import MPI  # noqa: E402
+from petsc4py import PETSc  # noqa: E402
 
 import numpy as np  # noqa: E402
 
 from valvepetsc import config  # noqa: E402
 from valvepetsc.timestepping import FSISimulation  # noqa: E402
 
-PHASES = ("t_adapt", "t_map", "t_assemble", "t_factor", "t_solve")
+PHASES = ("t_adapt", "t_map", "t_assemble")
+LU = {"analysis": "MatLUFactorSym", "factor": "MatLUFactorNum", "solve": "MatSolve"}
+
+
+def lu_events():
+    return {k: PETSc.Log.Event(v).getPerfInfo() for k, v in LU.items()}
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--steps", type=int, default=40)
-    ap.add_argument("--warmup", type=int, default=3)
-    args = ap.parse_args()
     comm = MPI.COMM_WORLD
     with tempfile.TemporaryDirectory() as tmp:
         tmp = comm.bcast(tmp)
-        run = config.load("runs/slab_contact.toml")
+        run = config.load(ARGS.run)
         run = replace(run, output=Path(tmp) / f"out{comm.rank}", snapshots=(),
                       time=replace(run.time, save_every=10**9))
         sim = FSISimulation(run, comm, verbose=False)
-        sim.run(args.warmup)
-        t0 = perf_counter()
-        rows = sim.run(args.steps)
-        wall = perf_counter() - t0
+        sim.run(ARGS.warmup)
+        ev0 = lu_events()
+        t0, c0 = perf_counter(), process_time()
+        rows = sim.run(ARGS.steps)
+        wall, cpu = perf_counter() - t0, process_time() - c0
+        ev1 = lu_events()
     if comm.rank:
         return
+    n = len(rows)
     mean = {k: np.mean([r[k] for r in rows]) for k in (*PHASES, "t_step", "newton_its")}
-    other = mean["t_step"] - sum(mean[k] for k in PHASES)
-    print(f"experiment 5.1, {comm.size} rank(s), steps {args.warmup + 1}..{args.warmup + args.steps}: "
+    lu = {k: (ev1[k]["time"] - ev0[k]["time"]) / n for k in LU}
+    count = {k: (ev1[k]["count"] - ev0[k]["count"]) / n for k in LU}
+    other = mean["t_step"] - sum(mean[k] for k in PHASES) - sum(lu.values())
+    print(f"{run.name}, {comm.size} rank(s), steps {ARGS.warmup + 1}..{ARGS.warmup + n}: "
           f"{np.mean([r['triangles'] for r in rows]):.0f} triangles, "
-          f"{mean['newton_its']:.2f} Newton iterations per step")
+          f"{mean['newton_its']:.2f} Newton iterations, {count['factor']:.2f} factorisations, "
+          f"{count['analysis']:.2f} analyses per step")
     print(f"{'phase':>10} {'s/step':>8} {'share':>6}")
     for k in PHASES:
         print(f"{k[2:]:>10} {mean[k]:8.4f} {mean[k] / mean['t_step']:6.1%}")
+    for k in LU:
+        print(f"{k:>10} {lu[k]:8.4f} {lu[k] / mean['t_step']:6.1%}")
     print(f"{'other':>10} {other:8.4f} {other / mean['t_step']:6.1%}")
-    print(f"{'step':>10} {mean['t_step']:8.4f}   (wall {wall / args.steps:.4f} s/step; "
-          f"factorise+solve {(mean['t_factor'] + mean['t_solve']) / mean['t_step']:.1%})")
-    print(f"projected 1000-step cycle: {1000 * wall / args.steps / 60:.1f} min")
+    direct = sum(lu.values())
+    print(f"{'step':>10} {mean['t_step']:8.4f}   (wall {wall / n:.4f} s/step; "
+          f"direct solve (analysis+factor+solve) {direct / mean['t_step']:.1%})")
+    steps = int(round(run.time.t_end / run.time.dt))
+    print(f"projected {steps}-step cycle: {steps * wall / n / 60:.2f} min "
+          f"(CPU time of this process: {steps * cpu / n / 60:.2f} min; the two differ on a loaded machine)")
 
 
 if __name__ == "__main__":

@@ -1,13 +1,25 @@
-"""Sparsity once per mesh, numba scatter of element arrays per Newton iteration.
+"""Sparsity once per mesh, numba scatter of element arrays per Newton iteration, and the
+static condensation of element-interior dofs.
 
 A *term* is any object with ``dofs`` — an (ne, nd) int64 array of the global dofs of
 each of its "elements" (−1 for an unused slot) — and
-``element_arrays(x, cells) -> (A, b)``: element Jacobians (k, nd, nd) and residuals
-(k, nd) of the elements ``cells`` at the full global state ``x``.  Residual
-convention: F(x) = 0 with A = dF/dx.  Fluid, solid, FSI coupling and contact are
-separate terms; the :class:`Assembler` adds them and replaces Dirichlet rows by
-``x_i − g_i``.  Each rank computes only the elements touching its own rows, so no
-communication is needed beyond having ``x`` everywhere.
+``element_arrays(x, cells, jacobian=True) -> (A, b)``: element Jacobians (k, nd, nd)
+(``None`` is allowed when ``jacobian`` is false) and residuals (k, nd) of the elements
+``cells`` at the full global state ``x``.  Residual convention: F(x) = 0 with A = dF/dx.
+Fluid, solid, FSI coupling and contact are separate terms; the :class:`Assembler` adds
+them and replaces Dirichlet rows by ``x_i − g_i``.  Each rank computes only the elements
+touching its own rows, so no communication is needed beyond having ``x`` everywhere.
+
+Two optional attributes of a term:
+
+``local``
+    positions (in the element's dof vector) of element-interior dofs, such as the P2+
+    bubble: their rows and columns couple only to their own element, so the Jacobian
+    can be condensed element by element (static condensation) before the direct solver
+    sees it.  An element keeps them when another term or a Dirichlet row uses them.
+``switches(x)``
+    the branch of every semismooth element at ``x`` (contact: active or not, Eq. 15);
+    Newton keeps a factorisation only while they stay as they were.
 """
 
 from __future__ import annotations
@@ -19,10 +31,14 @@ import numpy as np
 from numba import njit
 
 
+_NO_DATA, _NO_SLOTS, _NO_A = np.zeros(0), np.zeros((0, 0, 0), np.int64), np.zeros((0, 0, 0))  # residual only
+
+
 class Term(Protocol):
     dofs: np.ndarray
 
-    def element_arrays(self, x: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def element_arrays(self, x: np.ndarray, cells: np.ndarray,
+                       jacobian: bool = True) -> tuple[np.ndarray | None, np.ndarray]:
         ...
 
 
@@ -41,20 +57,32 @@ class Pattern:
     slots: tuple  # per term: (k, nd, nd) CSR slot, −1 if row not owned
 
 
-def build_pattern(n: int, r0: int, r1: int, dofs_list: Sequence[np.ndarray]) -> Pattern:
+def owned_cells(dofs: np.ndarray, r0: int, r1: int) -> np.ndarray:
+    """Elements with a dof in ``[r0, r1)``."""
+    return np.flatnonzero(((dofs >= r0) & (dofs < r1)).any(axis=1))
+
+
+def local_rows(dofs: np.ndarray, r0: int, r1: int) -> np.ndarray:
+    """Local row ``dof − r0`` of every owned dof, −1 elsewhere."""
+    return np.where((dofs >= r0) & (dofs < r1), dofs - r0, -1)
+
+
+def build_pattern(n: int, r0: int, r1: int, dofs_list: Sequence[np.ndarray],
+                  cells_list: Sequence[np.ndarray] | None = None) -> Pattern:
     """Build the CSR pattern of rows ``[r0, r1)`` from the terms' dof arrays.
 
-    The diagonal is always in the pattern (it carries the Dirichlet rows).
+    ``cells_list`` chooses each term's elements (default: those touching owned rows;
+    more may be given, their entries outside the owned rows are dropped).  The
+    diagonal is always in the pattern (it carries the Dirichlet rows).
     """
     nown = r1 - r0
     cells, rows, cols = [], [], []
-    for dofs in dofs_list:
+    for i, dofs in enumerate(dofs_list):
         dofs = np.asarray(dofs, dtype=np.int64)
-        owned = (dofs >= r0) & (dofs < r1)
-        c = np.flatnonzero(owned.any(axis=1))
+        c = owned_cells(dofs, r0, r1) if cells_list is None else cells_list[i]
         d = np.ascontiguousarray(dofs[c])
         cells.append(c)
-        rows.append(np.where(owned[c], d - r0, -1))
+        rows.append(local_rows(d, r0, r1))
         cols.append(d)
     diag = np.arange(nown, dtype=np.int64).reshape(-1, 1)
     blocks = list(zip(rows, cols)) + [(diag, diag + r0)]
@@ -118,12 +146,9 @@ def _distinct_sorted(n, start, bucket):
             c = bucket[p]
             if seen[c] != r:
                 seen[c] = r
-                at = nnz  # insertion sort: rows hold a few dozen columns
-                while at > lo and indices[at - 1] > c:
-                    indices[at] = indices[at - 1]
-                    at -= 1
-                indices[at] = c
+                indices[nnz] = c
                 nnz += 1
+        indices[lo:nnz].sort()
         for s in range(lo, nnz):
             seen[indices[s]] = nown + s
         for p in range(start[r], start[r + 1]):
@@ -155,14 +180,18 @@ def _slots(rows, cols, fill, where):
 
 @njit(cache=True)
 def scatter(data, F, rows, slots, A, b):
-    """Add element arrays into CSR ``data`` and the owned residual ``F``."""
+    """Add element residuals into the owned residual ``F`` and, unless ``A`` is empty,
+    element matrices into CSR ``data``."""
     k, nd = rows.shape
+    jac = A.shape[0] == k
     for e in range(k):
         for i in range(nd):
             r = rows[e, i]
             if r < 0:
                 continue
             F[r] += b[e, i]
+            if not jac:
+                continue
             for j in range(nd):
                 s = slots[e, i, j]
                 if s >= 0:
@@ -170,13 +199,153 @@ def scatter(data, F, rows, slots, A, b):
 
 
 @njit(cache=True)
-def _replace_rows(data, F, indptr, diag, rows_local, x_owned, g):
+def _scatter_matrix(data, rows, slots, A):
+    k, nd = rows.shape
+    for e in range(k):
+        for i in range(nd):
+            if rows[e, i] < 0:
+                continue
+            for j in range(nd):
+                s = slots[e, i, j]
+                if s >= 0:
+                    data[s] += A[e, i, j]
+
+
+@njit(cache=True)
+def _replace_rows(data, indptr, diag, rows_local):
     for m in range(rows_local.size):
         r = rows_local[m]
         for s in range(indptr[r], indptr[r + 1]):
             data[s] = 0.0
         data[diag[r]] = 1.0
-        F[r] = x_owned[r] - g[m]
+
+
+@njit(cache=True)
+def _invert_small(M, out):
+    """out = M⁻¹ of a small dense matrix (Gauss–Jordan, partial pivoting)."""
+    n = M.shape[0]
+    W = M.copy()
+    for i in range(n):
+        for j in range(n):
+            out[i, j] = 1.0 if i == j else 0.0
+    for c in range(n):
+        p = c
+        for r in range(c + 1, n):
+            if abs(W[r, c]) > abs(W[p, c]):
+                p = r
+        if p != c:
+            for j in range(n):
+                W[c, j], W[p, j] = W[p, j], W[c, j]
+                out[c, j], out[p, j] = out[p, j], out[c, j]
+        d = 1.0 / W[c, c]
+        for j in range(n):
+            W[c, j] *= d
+            out[c, j] *= d
+        for r in range(n):
+            if r != c and W[r, c] != 0.0:
+                f = W[r, c]
+                for j in range(n):
+                    W[r, j] -= f * W[c, j]
+                    out[r, j] -= f * out[c, j]
+
+
+@njit(cache=True)
+def condense(A, which, local, fixed, Minv, Alo, Aol):
+    """Static condensation of the element-interior dofs ``local`` of elements ``which``.
+
+    For element ``e = which[m]``: Minv[m] = A_ll⁻¹, Alo[m] = A[e, local, :],
+    Aol[m] = A[e, :, local] with the rows of Dirichlet dofs (``fixed[e]``) zero (their
+    Jacobian rows are identity rows), and in place the Schur complement
+    A_oo ← A_oo − A_ol A_ll⁻¹ A_lo.
+    """
+    nd = A.shape[1]
+    nl = local.size
+    M = np.empty((nl, nl))
+    T = np.empty((nl, nd))
+    is_local = np.zeros(nd, dtype=np.bool_)
+    for a in range(nl):
+        is_local[local[a]] = True
+    for m in range(which.size):
+        e = which[m]
+        for a in range(nl):
+            for c in range(nl):
+                M[a, c] = A[e, local[a], local[c]]
+        _invert_small(M, Minv[m])
+        for a in range(nl):
+            for j in range(nd):
+                Alo[m, a, j] = A[e, local[a], j]
+        for i in range(nd):
+            for a in range(nl):
+                Aol[m, i, a] = 0.0 if fixed[e, i] else A[e, i, local[a]]
+        for a in range(nl):
+            for j in range(nd):
+                s = 0.0
+                for c in range(nl):
+                    s += Minv[m, a, c] * Alo[m, c, j]
+                T[a, j] = s
+        for i in range(nd):
+            if is_local[i]:
+                continue
+            for j in range(nd):
+                if is_local[j]:
+                    continue
+                s = 0.0
+                for a in range(nl):
+                    s += Aol[m, i, a] * T[a, j]
+                A[e, i, j] -= s
+
+
+@njit(cache=True)
+def condensed_rhs(r, dofs, local, Minv, Aol, rows, rhs):
+    """rhs[rows[m, i]] −= (A_ol A_ll⁻¹ r_l)_i of every condensed element ``m``.
+
+    ``r`` the full right-hand side (every rank), ``dofs`` (k, nd) the condensed elements'
+    global dofs, ``rows`` their rows in ``rhs`` (−1 where not owned).
+    """
+    nd = dofs.shape[1]
+    nl = local.size
+    z = np.empty(nl)
+    for m in range(dofs.shape[0]):
+        for a in range(nl):
+            s = 0.0
+            for c in range(nl):
+                s += Minv[m, a, c] * r[dofs[m, local[c]]]
+            z[a] = s
+        for i in range(nd):
+            q = rows[m, i]
+            if q < 0:
+                continue
+            s = 0.0
+            for a in range(nl):
+                s += Aol[m, i, a] * z[a]
+            rhs[q] -= s
+
+
+@njit(cache=True)
+def recover_local(r, y, dofs, local, Minv, Alo, rows, out):
+    """out[rows[m, a]] = (A_ll⁻¹ (r_l − A_lo y_o))_a: the condensed dofs of the solution
+    of J y = r from its other dofs ``y`` (full vector, every rank)."""
+    nd = dofs.shape[1]
+    nl = local.size
+    t = np.empty(nl)
+    is_local = np.zeros(nd, dtype=np.bool_)
+    for a in range(nl):
+        is_local[local[a]] = True
+    for m in range(dofs.shape[0]):
+        for a in range(nl):
+            s = r[dofs[m, local[a]]]
+            for j in range(nd):
+                if not is_local[j] and dofs[m, j] >= 0:
+                    s -= Alo[m, a, j] * y[dofs[m, j]]
+            t[a] = s
+        for a in range(nl):
+            q = rows[m, local[a]]
+            if q < 0:
+                continue
+            s = 0.0
+            for c in range(nl):
+                s += Minv[m, a, c] * t[c]
+            out[q] = s
 
 
 @dataclass(eq=False)
@@ -191,35 +360,173 @@ class Dirichlet:
         return Dirichlet(np.zeros(0, np.int64), np.zeros(0))
 
 
+def split_rows(n: int, rank: int, size: int) -> tuple[int, int]:
+    """PETSc's default contiguous ownership ``[r0, r1)`` of ``n`` rows on ``rank``."""
+    counts = [n // size + (r < n % size) for r in range(size)]
+    r0 = sum(counts[:rank])
+    return r0, r0 + counts[rank]
+
+
+@dataclass(frozen=True, eq=False)
+class System:
+    """The numbering and sparsity of the linear systems Newton factorises.
+
+    Unknowns are the layout's, less the condensed dofs (none without condensation):
+    ``keep`` (n,) the layout index of each system unknown, ``index`` (layout size,) the
+    system index of each layout dof (−1 if condensed); rows ``[r0, r1)`` of the system
+    are owned here (PETSc's contiguous split).  ``pattern`` is the CSR pattern in this
+    numbering; ``frows`` (per term, for the pattern's cells) the owned layout rows of
+    each dof, for the residual.  Condensed elements: ``term`` (index), ``which``
+    (positions in that term's pattern cells), ``cdofs`` (k, nd) their layout dofs,
+    ``crows`` / ``cfrows`` their owned system / layout rows.
+    """
+
+    keep: np.ndarray
+    index: np.ndarray
+    r0: int
+    r1: int
+    pattern: Pattern
+    frows: tuple
+    term: int
+    local: np.ndarray
+    which: np.ndarray
+    cdofs: np.ndarray
+    crows: np.ndarray
+    cfrows: np.ndarray
+    bc_rows: np.ndarray  # owned system rows of the Dirichlet dofs
+
+    @property
+    def n(self) -> int:
+        return len(self.keep)
+
+    @property
+    def n_condensed(self) -> int:
+        return len(self.index) - len(self.keep)
+
+
+@dataclass(frozen=True, eq=False)
+class Jacobian:
+    """CSR values of the (condensed) system matrix and the element factors of the
+    condensation (:func:`condense`) at one state."""
+
+    data: np.ndarray
+    Minv: np.ndarray
+    Alo: np.ndarray
+    Aol: np.ndarray
+
+
 class Assembler:
-    """Residual and Jacobian of a sum of terms on one pattern (built once per mesh)."""
+    """Residual and Jacobian of a sum of terms; patterns built once per mesh."""
 
     def __init__(self, layout, terms: Sequence[Term], dirichlet: Dirichlet | None = None):
         self.layout = layout
         self.terms = list(terms)
         self.dirichlet = dirichlet or Dirichlet.empty()
-        self.pattern = build_pattern(layout.size, layout.r0, layout.r1, [t.dofs for t in self.terms])
         d = np.asarray(self.dirichlet.dofs, dtype=np.int64)
         if len(np.unique(d)) != len(d):
             raise ValueError("a dof is constrained twice by Dirichlet conditions")
-        self._own_bc = np.flatnonzero((d >= layout.r0) & (d < layout.r1))
+        r0, r1 = layout.r0, layout.r1
+        self._own_bc = np.flatnonzero((d >= r0) & (d < r1))
+        self._dofs = [np.asarray(t.dofs, dtype=np.int64) for t in self.terms]
+        self._rcells = [owned_cells(dofs, r0, r1) for dofs in self._dofs]
+        self._rrows = [local_rows(dofs[c], r0, r1) for dofs, c in zip(self._dofs, self._rcells)]
+        self._systems: dict[bool, System] = {}
 
-    def raw(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Owned residual and CSR values of the terms alone (no Dirichlet rows)."""
-        p = self.pattern
-        data = np.zeros(len(p.indices))
-        F = np.zeros(p.r1 - p.r0)
-        for term, cells, rows, slots in zip(self.terms, p.cells, p.rows, p.slots):
+    # -- residual ------------------------------------------------------------------------
+    def raw(self, x: np.ndarray) -> np.ndarray:
+        """Owned residual of the terms alone (no Dirichlet rows)."""
+        F = np.zeros(self.layout.n_owned)
+        for term, cells, rows in zip(self.terms, self._rcells, self._rrows):
             if len(cells):
-                A, b = term.element_arrays(x, cells)
-                scatter(data, F, rows, slots, A, b)
-        return F, data
+                _, b = term.element_arrays(x, cells, jacobian=False)
+                scatter(_NO_DATA, F, rows, _NO_SLOTS, _NO_A, b)
+        return F
 
-    def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Owned residual F(x) and CSR Jacobian values at the full state ``x``."""
-        F, data = self.raw(x)
-        p = self.pattern
-        d = self.dirichlet
-        own = self._own_bc
-        _replace_rows(data, F, p.indptr, p.diag, d.dofs[own] - p.r0, x[p.r0:p.r1], d.values[own])
-        return F, data
+    def _dirichlet_rows(self, F: np.ndarray, x: np.ndarray) -> None:
+        lay, d, own = self.layout, self.dirichlet, self._own_bc
+        F[d.dofs[own] - lay.r0] = x[d.dofs[own]] - d.values[own]
+
+    def residual(self, x: np.ndarray) -> np.ndarray:
+        """Owned residual F(x), Dirichlet rows ``x_i − g_i``."""
+        F = self.raw(x)
+        self._dirichlet_rows(F, x)
+        return F
+
+    # -- Jacobian ------------------------------------------------------------------------
+    def system(self, condense: bool = True) -> System:
+        """The numbering and pattern of the Newton matrix, with or without static
+        condensation of the terms' ``local`` dofs (built once, then cached)."""
+        if condense not in self._systems:
+            self._systems[condense] = self._build_system(condense)
+        return self._systems[condense]
+
+    def _condensable(self):
+        """(term index, local positions, elements) whose interior dofs no other term and
+        no Dirichlet row uses."""
+        for ti, term in enumerate(self.terms):
+            local = np.asarray(getattr(term, "local", ()), dtype=np.int64)
+            if not len(local):
+                continue
+            ldofs = self._dofs[ti][:, local]
+            used = np.zeros(self.layout.size, dtype=bool)
+            used[self.dirichlet.dofs] = True
+            for tj, dofs in enumerate(self._dofs):
+                if tj != ti:
+                    used[dofs[dofs >= 0]] = True
+            return ti, local, np.flatnonzero(~used[ldofs].any(axis=1))
+        return -1, np.zeros(0, np.int64), np.zeros(0, np.int64)
+
+    def _build_system(self, condense: bool) -> System:
+        lay = self.layout
+        n = lay.size
+        ti, local, elems = self._condensable() if condense else (-1, np.zeros(0, np.int64), np.zeros(0, np.int64))
+        index = np.zeros(n, dtype=np.int64)
+        if len(elems):
+            index[self._dofs[ti][elems][:, local].ravel()] = -1
+        keep = np.flatnonzero(index == 0)
+        index[keep] = np.arange(len(keep))
+        q0, q1 = split_rows(len(keep), lay.comm.rank, lay.comm.size)
+        sdofs = [np.where(dofs >= 0, index[np.maximum(dofs, 0)], -1) for dofs in self._dofs]
+        cells = [np.union1d(owned_cells(s, q0, q1), c) for s, c in zip(sdofs, self._rcells)]
+        pattern = build_pattern(len(keep), q0, q1, sdofs, cells)
+        frows = tuple(local_rows(dofs[c], lay.r0, lay.r1) for dofs, c in zip(self._dofs, cells))
+        if ti >= 0:
+            which = np.flatnonzero(np.isin(cells[ti], elems))
+            cdofs = np.ascontiguousarray(self._dofs[ti][cells[ti][which]])
+            crows, cfrows = pattern.rows[ti][which], frows[ti][which]
+        else:
+            which = np.zeros(0, np.int64)
+            cdofs = crows = cfrows = np.zeros((0, 1), np.int64)
+        bc = index[self.dirichlet.dofs]
+        bc_rows = bc[(bc >= q0) & (bc < q1)] - q0
+        return System(keep, index, q0, q1, pattern, frows, ti, local, which, cdofs, crows,
+                      cfrows, bc_rows)
+
+    def evaluate(self, x: np.ndarray, system: System) -> tuple[np.ndarray, Jacobian]:
+        """Owned residual F(x) and the (condensed) Jacobian at the full state ``x``."""
+        p = system.pattern
+        F = np.zeros(self.layout.n_owned)
+        data = np.zeros(len(p.indices))
+        nl, nd = len(system.local), system.cdofs.shape[1]
+        k = len(system.which)
+        Minv, Alo, Aol = np.empty((k, nl, nl)), np.empty((k, nl, nd)), np.empty((k, nd, nl))
+        fixed = np.zeros(self.layout.size, dtype=bool)
+        fixed[self.dirichlet.dofs] = True
+        for ti, (term, cells, rows, slots, frows) in enumerate(zip(self.terms, p.cells, p.rows, p.slots,
+                                                                   system.frows)):
+            if not len(cells):
+                continue
+            A, b = term.element_arrays(x, cells)
+            scatter(_NO_DATA, F, frows, _NO_SLOTS, _NO_A, b)
+            if ti == system.term and k:
+                d = self._dofs[ti][cells]
+                condense(A, system.which, system.local, fixed[np.maximum(d, 0)] & (d >= 0), Minv, Alo, Aol)
+            _scatter_matrix(data, rows, slots, A)
+        self._dirichlet_rows(F, x)
+        _replace_rows(data, p.indptr, p.diag, system.bc_rows)
+        return F, Jacobian(data, Minv, Alo, Aol)
+
+    def switches(self, x: np.ndarray) -> np.ndarray:
+        """The semismooth branches of all terms at ``x`` (see the module docstring)."""
+        parts = [np.asarray(t.switches(x), dtype=bool).ravel() for t in self.terms if hasattr(t, "switches")]
+        return np.concatenate(parts) if parts else np.zeros(0, dtype=bool)

@@ -68,7 +68,7 @@ class FlowSimulation:
         q: dict[str, float] = {}
         p = self.cfg.post
         if p.forces:
-            F, _ = self.assembler.raw(x)
+            F = self.assembler.raw(x)
             r0, r1 = self.layout.r0, self.layout.r1
             loc = lambda d: float(np.sum(F[d[(d >= r0) & (d < r1)] - r0]))  # noqa: E731
             fd = self.comm.allreduce(loc(self._drag))

@@ -38,8 +38,12 @@ class FluidTerm:
         term of straight cells; against degree 8 (25 points) it changed DFG 2D-1's c_D,
         c_L, Δp by < 1e-8 relative on two meshes (measured) and assembles 1.3–1.7× faster.
 
-    The state at tⁿ is ``u_old`` and ``u_grid`` ((n_p2plus, 2) nodal arrays).
+    The state at tⁿ is ``u_old`` and ``u_grid`` ((n_p2plus, 2) nodal arrays).  The
+    bubble's two dofs (element positions ``local``) couple only to their own triangle, so
+    the Newton systems condense them out (:mod:`valvepetsc.assembly`).
     """
+
+    local = (2 * 6, 2 * 6 + 1)
 
     def __init__(self, mesh: TriMesh, layout, rho: float, eta: float, dt: float | None = None,
                  force: Callable[[np.ndarray], np.ndarray] | None = None, degree: int = 6):
@@ -61,7 +65,8 @@ class FluidTerm:
         self.u_old = np.zeros((mesh.n_p2plus, 2))
         self.u_grid = np.zeros((mesh.n_p2plus, 2))
 
-    def element_arrays(self, x: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def element_arrays(self, x: np.ndarray, cells: np.ndarray,
+                       jacobian: bool = True) -> tuple[np.ndarray | None, np.ndarray]:
         k = len(cells)
         d = self.dofs[cells]
         ue = x[d[:, :14]].reshape(k, 7, 2)
@@ -72,12 +77,12 @@ class FluidTerm:
             force = np.zeros((k, len(self.qw), 2))
         else:
             force = np.ascontiguousarray(self.force(elements.geometry_map(coords, self.qX)))
-        A = np.empty((k, NDOF, NDOF))
+        A = np.empty((k if jacobian else 0, NDOF, NDOF))
         b = np.empty((k, NDOF))
         fluid_cells(coords, ue, self.u_old[nodes], self.u_grid[nodes], pe, self.xc[cells],
                     self.h[cells], force, self.rho, self.eta, self.inv_dt, self.qw, self.phi,
-                    self.dphi, self.geo, self.dgeo, A, b)
-        return A, b
+                    self.dphi, self.geo, self.dgeo, jacobian, A, b)
+        return (A if jacobian else None), b
 
     def velocity(self, x: np.ndarray) -> np.ndarray:
         """(n_p2plus, 2) nodal velocity from the global state."""
@@ -124,7 +129,7 @@ class PressureTerm:
         self.dofs = be.dofs
         self._wn = np.einsum("q,qi,mqc->mic", be.w, be.N, be.n_ds).reshape(-1, 6)  # ∫ φ_i n ds
 
-    def element_arrays(self, x, cells):
+    def element_arrays(self, x, cells, jacobian=True):
         k = len(cells)
         return np.zeros((k, 6, 6)), self.pressure(self.t) * self._wn[cells]
 
@@ -144,7 +149,7 @@ class BackflowTerm:
         self.coef = 0.5 * beta * rho
         self.t = 0.0  # set by the time loop like the other natural terms; not time-dependent
 
-    def element_arrays(self, x, cells):
+    def element_arrays(self, x, cells, jacobian=True):
         e = self._e
         ue = x[e.dofs[cells]].reshape(-1, 3, 2)
         N, nds = e.N, e.n_ds[cells]  # n ds: (k, nq, 2)

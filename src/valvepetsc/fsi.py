@@ -184,7 +184,7 @@ class LinearTerm:
     def __init__(self, dofs: np.ndarray, A: np.ndarray):
         self.dofs, self.A = dofs, A
 
-    def element_arrays(self, x, cells):
+    def element_arrays(self, x, cells, jacobian=True):
         d = self.dofs[cells]
         xe = np.where(d >= 0, x[np.maximum(d, 0)], 0.0)
         A = self.A[cells]

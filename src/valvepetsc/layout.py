@@ -46,13 +46,23 @@ class Layout:
         """Global index range of a field."""
         return slice(self.offset[name], self.offset[name] + self.sizes[name])
 
-    def field_is(self, name: str) -> PETSc.IS:
-        """Index set of the owned rows of field ``name`` (for fieldsplit and diagnostics)."""
+    def field_is(self, name: str, system=None) -> PETSc.IS:
+        """Index set of the owned rows of field ``name`` (for fieldsplit and diagnostics).
+
+        ``system`` (an :class:`~valvepetsc.assembly.System`: ``keep`` the sorted layout
+        index of each of its unknowns, rows ``[r0, r1)`` owned) numbers the rows of a
+        system that lacks some dofs (static condensation); default: the layout's own.
+        """
         s = self.field_slice(name)
-        lo, hi = max(s.start, self.r0), min(s.stop, self.r1)
+        if system is None:
+            start, stop, r0, r1 = s.start, s.stop, self.r0, self.r1
+        else:
+            start, stop = np.searchsorted(system.keep, [s.start, s.stop])
+            r0, r1 = system.r0, system.r1
+        lo, hi = max(start, r0), min(stop, r1)
         idx = np.arange(lo, max(lo, hi), dtype=PETSc.IntType)
         return PETSc.IS().createGeneral(idx, comm=self.comm)
 
-    def set_fieldsplit(self, pc: PETSc.PC) -> None:
+    def set_fieldsplit(self, pc: PETSc.PC, system=None) -> None:
         """Name the non-empty fields on ``pc`` so ``-pc_type fieldsplit`` can use them."""
-        pc.setFieldSplitIS(*[(f, self.field_is(f)) for f in FIELDS if self.sizes[f]])
+        pc.setFieldSplitIS(*[(f, self.field_is(f, system)) for f in FIELDS if self.sizes[f]])

@@ -94,7 +94,13 @@ class ChordTerm:
         return {"A_x": a, "stop_gap": self.a_stop - a, "stop_force": lam,
                 "rod_force": 2.0 * mu * length, "rod_error": length - self.ell}
 
-    def element_arrays(self, x, cells):
+    def switches(self, x) -> np.ndarray:
+        """Whether A rests on the stop at ``x`` (the branch of its λ_A row)."""
+        _, a = self.positions(x)
+        lam = x[self.dofs[0, 4]]
+        return np.array([lam - self.c * (self.a_stop - a) >= 0.0])
+
+    def element_arrays(self, x, cells, jacobian=True):
         P, a = self.positions(x)
         d = self.dofs[0]
         A = np.empty((1, 5, 5))

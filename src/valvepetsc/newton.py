@@ -1,9 +1,31 @@
 """Newton's method by PETSc SNES on an :class:`~valvepetsc.assembly.Assembler` (§4.5).
 
-One assembly per Newton iteration: the residual callback computes residual and
-Jacobian values together and the Jacobian callback reuses them when the state is the
-same.  Every solver choice is a PETSc option (``-snes_*``, ``-ksp_*``, ``-pc_*``,
-``-mat_mumps_*``); ``-snes_monitor`` prints the iterations.
+Every solver choice is a PETSc option under the solver's prefix (``-snes_*``, ``-ksp_*``,
+``-pc_*``, ``-mat_mumps_*``; ``-snes_monitor`` prints the iterations), plus these of ours:
+
+``-newton_condense`` (bool, default true)
+    Statically condense the element-interior dofs (the P2+ bubbles) out of the Newton
+    systems: the ``-ksp_*``/``-pc_*``/``-mat_mumps_*`` options then act on the smaller
+    Schur complement, and the bubbles are recovered exactly after each solve
+    (:class:`~valvepetsc.petsc.CondensedSolver`; the full system's KSP takes the prefix
+    ``full_``).  With ``false`` the full Jacobian is an AIJ matrix as usual.
+``-newton_reuse_contraction`` θ (default 0)
+    Modified Newton within one solve: the factorisation of the last Jacobian is kept
+    while every field's residual that is not yet converged shrinks at least by the
+    factor θ per iteration and the semismooth branches (the contact active set) stay
+    those of that Jacobian; otherwise a new Jacobian is assembled and factorised.  θ = 0
+    refactorises every iteration (plain Newton).  A kept factorisation costs no
+    Jacobian: the residual is then evaluated alone.
+``-newton_scale_<field>`` (one per field of :data:`~valvepetsc.layout.FIELDS`)
+    Override a field's residual scale (below).
+
+Stopping test, per field (fluid velocity ``uf`` and pressure ``pf`` rows, solid ``us``
+``ps``, multipliers ``lf`` ``lc``): field f has converged when
+‖F_f‖ ≤ max(``snes_atol`` · s_f, ``snes_rtol`` · ‖F_f⁰‖) with s_f the field's residual
+scale from the physics (the caller's ``scales``, 1 where none is given), so rows of
+different units are each held to their own size — a stiff solid no longer leaves the
+fluid rows loose.  Newton stops when all fields have converged (or the step is below
+``snes_stol`` · ‖x‖); ``-snes_convergence_test`` given by the user replaces the test.
 """
 
 from __future__ import annotations
@@ -17,6 +39,9 @@ from petsc4py import PETSc
 import numpy as np
 
 from valvepetsc import petsc as vp
+from valvepetsc.layout import FIELDS
+
+Reason = PETSc.SNES.ConvergedReason
 
 
 class NewtonFailure(RuntimeError):
@@ -24,7 +49,7 @@ class NewtonFailure(RuntimeError):
 
     def __init__(self, reason: int, its: int):
         self.reason, self.its = reason, its
-        names = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if isinstance(v, int)}
+        names = {v: k for k, v in vars(Reason).items() if isinstance(v, int)}
         super().__init__(f"Newton diverged ({names.get(reason, reason)}) after {its} iterations")
 
 
@@ -36,65 +61,169 @@ class NewtonResult:
     timings: dict
 
 
+class _FieldTest:
+    """The per-field stopping test (module docstring) and the contraction it observes."""
+
+    def __init__(self, layout, scales: Mapping[str, float], opts: PETSc.Options, prefix: str):
+        self.comm = layout.comm
+        self.ranges, self.scale = [], []
+        for f in FIELDS:
+            s = layout.field_slice(f)
+            if s.stop > s.start:
+                lo, hi = max(s.start, layout.r0), min(s.stop, layout.r1)
+                self.ranges.append((lo - layout.r0, max(lo, hi) - layout.r0))
+                self.scale.append(opts.getReal(f"{prefix}newton_scale_{f}", float(scales.get(f, 1.0))))
+        self.scale = np.array(self.scale)
+        self.divtol = opts.getReal(prefix + "snes_divergence_tolerance", 1e4)  # PETSc's default
+        self.norms: list[np.ndarray] = []
+        self.converged = np.zeros(len(self.scale), dtype=bool)
+
+    def field_norms(self, F: np.ndarray) -> np.ndarray:
+        local = np.array([np.dot(F[a:b], F[a:b]) for a, b in self.ranges])
+        return np.sqrt(self.comm.allreduce(local))
+
+    def __call__(self, snes, its, norms):
+        xnorm, ynorm, fnorm = norms
+        F = snes.getFunction()[0].getArray(readonly=True)
+        nf = self.field_norms(F)
+        if its == 0:
+            self.norms.clear()
+        self.norms.append(nf)
+        if not np.all(np.isfinite(nf)):
+            return Reason.DIVERGED_FNORM_NAN
+        rtol, atol, stol, _ = snes.getTolerances()
+        absolute = nf <= atol * self.scale
+        self.converged = absolute | (nf <= rtol * self.norms[0])
+        if absolute.all():
+            return Reason.CONVERGED_FNORM_ABS
+        if its == 0:
+            return Reason.ITERATING
+        if self.converged.all():
+            return Reason.CONVERGED_FNORM_RELATIVE
+        if ynorm < stol * xnorm:
+            return Reason.CONVERGED_SNORM_RELATIVE
+        if self.divtol > 0 and fnorm > self.divtol * np.sqrt(np.sum(self.norms[0] ** 2)):
+            return Reason.DIVERGED_DTOL
+        return Reason.ITERATING
+
+    def contraction(self) -> float:
+        """max over the unconverged fields of ‖F_f‖ / ‖F_f‖ one iteration earlier."""
+        if len(self.norms) < 2:
+            return np.inf
+        now, before = self.norms[-1], self.norms[-2]
+        open_ = ~self.converged
+        if not open_.any():
+            return 0.0
+        return float(np.max(now[open_] / np.maximum(before[open_], 1e-300)))
+
+
 class _Context:
     """SNES callbacks: ``residual(snes, X, F)`` and ``jacobian(snes, X, J, P)``."""
 
-    def __init__(self, assembler, X, J):
-        self.assembler = assembler
-        self.J = J
+    def __init__(self, assembler, system, X, set_jacobian, test: _FieldTest, theta: float):
+        self.assembler, self.system = assembler, system
+        self.set_jacobian = set_jacobian
         self.gather = vp.Gather(X)
-        self.x_cached = None
-        self.data = None
-        self.timings = {"assemble": 0.0, "n_assemble": 0}
+        self.test, self.theta = test, theta
+        self.x_cached = self.jac = None
+        self.x_factor = self.switches = None
+        self.timings = {"assemble": 0.0, "n_assemble": 0, "n_jacobian": 0}
 
-    def residual(self, snes, X, F):
-        x = self.gather(X)
+    def _evaluate(self, x: np.ndarray, jacobian: bool) -> np.ndarray:
         t0 = perf_counter()
         vp.EVENTS["assemble"].begin()
-        f, self.data = self.assembler.evaluate(x)
+        if jacobian:
+            f, self.jac = self.assembler.evaluate(x, self.system)
+            self.timings["n_jacobian"] += 1
+        else:
+            f, self.jac = self.assembler.residual(x), None
         vp.EVENTS["assemble"].end()
         self.timings["assemble"] += perf_counter() - t0
         self.timings["n_assemble"] += 1
         self.x_cached = x
-        F.setArray(f)
+        return f
+
+    def residual(self, snes, X, F):
+        x = self.gather(X)
+        # plain Newton needs the Jacobian wherever it needs the residual; the first
+        # evaluation of a solve always does
+        F.setArray(self._evaluate(x, self.theta <= 0 or self.x_factor is None))
+
+    def _keep(self, x: np.ndarray) -> bool:
+        """The safeguard of modified Newton: keep the factorisation while it contracts."""
+        if self.theta <= 0 or self.x_factor is None:
+            return False
+        if self.test.contraction() > self.theta:
+            return False
+        return np.array_equal(self.assembler.switches(x), self.switches)
 
     def jacobian(self, snes, X, J, P):
         x = self.gather(X)
-        if self.x_cached is None or not np.array_equal(x, self.x_cached):
-            self.residual(snes, X, P.createVecLeft())
-        self.J.set(self.data)  # J is P: the matrix SNES was given
+        if self._keep(x):
+            return  # P unchanged: PETSc keeps its factorisation
+        if self.jac is None or not np.array_equal(x, self.x_cached):
+            self._evaluate(x, True)
+        self.set_jacobian(self.jac)
+        self.x_factor = x
+        if self.theta > 0:
+            self.switches = self.assembler.switches(x)
 
 
 def solve(assembler, x0: np.ndarray, options: Mapping[str, object] | None = None,
-          prefix: str = "") -> NewtonResult:
+          prefix: str = "", scales: Mapping[str, float] | None = None) -> NewtonResult:
     """Solve F(x) = 0 from the full initial state ``x0``; raise :class:`NewtonFailure`.
 
     Collective.  ``options`` (e.g. a run file's ``[petsc]`` table) override
-    :data:`valvepetsc.petsc.DEFAULTS`; the command line overrides both.
+    :data:`valvepetsc.petsc.DEFAULTS`; the command line overrides both.  ``scales`` are
+    the residual scales s_f of the fields (module docstring).
     """
     layout = assembler.layout
     comm = layout.comm
-    J = vp.CSRMatrix(assembler.pattern, comm)
     X = vp.create_vector(layout)
     F = X.duplicate()
     X.setArray(x0[layout.r0:layout.r1])
-    ctx = _Context(assembler, X, J)
-    snes = PETSc.SNES().create(comm=comm)
-    snes.setOptionsPrefix(prefix)
-    snes.setFunction(ctx.residual, F)
-    snes.setJacobian(ctx.jacobian, J.mat)
-    history = []
-    snes.setMonitor(lambda s, its, fnorm: history.append(fnorm))
-    with vp.options(prefix, vp.DEFAULTS, options or {}):
+    with vp.options(prefix, vp.DEFAULTS, options or {}) as opts:
+        system = assembler.system(opts.getBool(prefix + "newton_condense", True))
+        theta = opts.getReal(prefix + "newton_reuse_contraction", 0.0)
+        test = _FieldTest(layout, scales or {}, opts, prefix)
+        snes = PETSc.SNES().create(comm=comm)
+        snes.setOptionsPrefix(prefix)
+        ksp = snes.getKSP()
+        if system.n_condensed:
+            solver = vp.CondensedSolver(system, layout, prefix)
+            J, set_jacobian = solver.op, solver.set
+            ksp.setOptionsPrefix(prefix + "full_")
+            ksp.setType(PETSc.KSP.Type.PREONLY)
+            ksp.getPC().setType(PETSc.PC.Type.PYTHON)
+            ksp.getPC().setPythonContext(solver)
+            solver.ksp.setFromOptions()
+            layout.set_fieldsplit(solver.ksp.getPC(), system)
+        else:
+            solver = vp.CSRMatrix(system.pattern, comm)
+            J, set_jacobian = solver.mat, lambda jac: solver.set(jac.data)
+        ctx = _Context(assembler, system, X, set_jacobian, test, theta)
+        snes.setFunction(ctx.residual, F)
+        snes.setJacobian(ctx.jacobian, J)
+        history = []
+        snes.setMonitor(lambda s, its, fnorm: history.append(fnorm))
         snes.setFromOptions()
-        layout.set_fieldsplit(snes.getKSP().getPC())
+        if not opts.hasName(prefix + "snes_convergence_test"):
+            snes.setConvergenceTest(test)
+        if not system.n_condensed:
+            layout.set_fieldsplit(ksp.getPC())
         t0 = perf_counter()
         snes.solve(None, X)
         t_solve = perf_counter() - t0
     reason, its = snes.getConvergedReason(), snes.getIterationNumber()
     x = ctx.gather(X)
     timings = dict(ctx.timings, total=t_solve, linear=t_solve - ctx.timings["assemble"])
-    snes.destroy(); J.mat.destroy(); X.destroy(); F.destroy()
+    snes.destroy()
+    if system.n_condensed:
+        solver.close()
+    else:
+        solver.mat.destroy()
+    X.destroy()
+    F.destroy()
     if reason < 0:
         raise NewtonFailure(reason, its)
     return NewtonResult(x, its, np.array(history), timings)

@@ -102,6 +102,84 @@ class CSRMatrix:
         self.mat.assemble()
 
 
+class CondensedSolver:
+    """J⁻¹ of a Newton system by static condensation, as PETSc objects.  Collective.
+
+    ``op`` is the operator SNES is given (a MATPYTHON shell of the full size: it holds
+    no entries and has no ``mult``); :meth:`set` loads a
+    :class:`~valvepetsc.assembly.Jacobian` (the condensed CSR values and the element
+    factors) and marks ``op`` changed.  The instance is also the context of the outer
+    PCPYTHON: ``setUp`` takes the current factors and factorises the condensed matrix
+    with the inner ``ksp`` (options under ``prefix``: ``-ksp_type``, ``-pc_type``,
+    ``-mat_mumps_*`` act on the condensed system), ``apply`` solves J y = r exactly:
+
+        z = A_ll⁻¹ r_l,  S y_o = r_o − A_ol z,  y_l = A_ll⁻¹ (r_l − A_lo y_o)
+
+    per condensed element (the rows of the element-interior dofs ``l`` couple only to
+    their element), so Newton is unchanged while the direct solver sees the smaller
+    Schur complement S.
+    """
+
+    def __init__(self, system, layout, prefix: str):
+        from valvepetsc import assembly
+
+        self._asm = assembly
+        comm = layout.comm
+        self.system, self.layout = system, layout
+        self.matrix = CSRMatrix(system.pattern, comm)
+        n, nloc = layout.size, layout.n_owned
+        self.op = PETSc.Mat().createPython(((nloc, n), (nloc, n)), context=_Operator(), comm=comm)
+        self.op.setUp()
+        self.ksp = PETSc.KSP().create(comm=comm)
+        self.ksp.setOptionsPrefix(prefix)
+        self.rhs = PETSc.Vec().createMPI((system.r1 - system.r0, system.n), comm=comm)
+        self.sol = self.rhs.duplicate()
+        self._gather_y = Gather(self.sol)
+        self._gather_r = None
+        self._jac = self._factors = None
+
+    def set(self, jac) -> None:
+        """New Jacobian values; the next PC set-up factorises them."""
+        self.matrix.set(jac.data)
+        self._jac = jac
+        self.op.assemble()
+
+    # PCPYTHON
+    def setUp(self, pc) -> None:
+        self._factors = self._jac
+        self.ksp.setOperators(self.matrix.mat)
+        self.ksp.setUp()
+
+    def apply(self, pc, r, y) -> None:
+        s, f = self.system, self._factors
+        if self._gather_r is None:
+            self._gather_r = Gather(r)
+        rf = self._gather_r(r)
+        rhs = rf[s.keep[s.r0:s.r1]]
+        self._asm.condensed_rhs(rf, s.cdofs, s.local, f.Minv, f.Aol, s.crows, rhs)
+        self.rhs.setArray(rhs)
+        self.ksp.solve(self.rhs, self.sol)
+        yf = np.zeros(self.layout.size)
+        yf[s.keep] = self._gather_y(self.sol)
+        out = yf[self.layout.r0:self.layout.r1]
+        self._asm.recover_local(rf, yf, s.cdofs, s.local, f.Minv, f.Alo, s.cfrows, out)
+        y.setArray(out)
+
+    def view(self, pc, viewer) -> None:
+        viewer.printfASCII(f"static condensation: {self.system.n_condensed} element-interior dofs "
+                           f"eliminated, {self.system.n} left; their solver:\n")
+        self.ksp.view(viewer)
+
+    def close(self) -> None:
+        """Destroy the PETSc objects (after the SNES that used them)."""
+        for obj in (self.ksp, self.op, self.matrix.mat, self.rhs, self.sol):
+            obj.destroy()
+
+
+class _Operator:
+    """MATPYTHON context of :class:`CondensedSolver`'s operator: a handle without entries."""
+
+
 def create_vector(layout) -> PETSc.Vec:
     """Distributed vector with the layout's ownership.  Collective."""
     v = PETSc.Vec().createMPI((layout.n_owned, layout.size), comm=layout.comm)

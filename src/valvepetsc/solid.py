@@ -116,15 +116,15 @@ class SolidTerm:
         nn = self.mesh.nn
         return self.xn + self.dt * x[self.us0:self.us0 + 2 * nn].reshape(nn, 2)
 
-    def element_arrays(self, x: np.ndarray, cells: np.ndarray):
+    def element_arrays(self, x: np.ndarray, cells: np.ndarray, jacobian: bool = True):
         cells = np.asarray(cells, dtype=np.int64)
         nc = self.mesh.nc
         p = np.ascontiguousarray(x[self.ps0:self.ps0 + 3 * nc].reshape(nc, 3))
-        A = np.empty((len(cells), 21, 21))
+        A = np.empty((len(cells) if jacobian else 0, 21, 21))
         b = np.empty((len(cells), 21))
         neohookean(A, b, cells, self.mesh.quads, self.configuration(x), p, self.gradN,
-                   self.dV, self.psi, self.G, self.dt)
-        return A, b
+                   self.dV, self.psi, self.G, self.dt, jacobian)
+        return (A if jacobian else None), b
 
 
 def deformation_gradient(mesh: SolidMesh, x: np.ndarray, n: int = 3) -> np.ndarray:
@@ -176,7 +176,7 @@ class DeadTraction:
         self.force = f.reshape(len(edges), 6)
         self.dofs = _us_dofs(layout, edges.ravel()).reshape(len(edges), 6)
 
-    def element_arrays(self, x: np.ndarray, cells: np.ndarray):
+    def element_arrays(self, x: np.ndarray, cells: np.ndarray, jacobian: bool = True):
         cells = np.asarray(cells, dtype=np.int64)
         return np.zeros((len(cells), 6, 6)), -self.force[cells]
 
@@ -200,7 +200,7 @@ class FollowerPressure:
         self.phi, self.dphi = q2.edge_tabulate(s)
         self.dofs = _us_dofs(layout, self.edges.ravel()).reshape(len(self.edges), 6)
 
-    def element_arrays(self, x: np.ndarray, cells: np.ndarray):
+    def element_arrays(self, x: np.ndarray, cells: np.ndarray, jacobian: bool = True):
         cells = np.asarray(cells, dtype=np.int64)
         nn = self.mesh.nn
         xc = self.xn + self.dt * x[self.us0:self.us0 + 2 * nn].reshape(nn, 2)
@@ -273,7 +273,11 @@ class ContactTerm:
         delta = self.body.project(self.positions(x)).delta
         return lam, delta, lam - self.c * delta >= 0
 
-    def element_arrays(self, x: np.ndarray, cells: np.ndarray):
+    def switches(self, x: np.ndarray) -> np.ndarray:
+        """The active set at ``x`` (Eq. 15)."""
+        return self.state(x)[2]
+
+    def element_arrays(self, x: np.ndarray, cells: np.ndarray, jacobian: bool = True):
         cells = np.asarray(cells, dtype=np.int64)
         pr = self.body.project(self.positions(x, cells))
         lam = np.ascontiguousarray(x[self.lc0 + cells], dtype=np.float64)

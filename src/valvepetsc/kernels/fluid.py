@@ -7,6 +7,8 @@ Element dofs: ``[ux0, uy0, …, ux6, uy6, p0, p1, p2]`` (17).  Residual, tested 
     −∫ q ∇·u
 
 ``inv_dt = 0`` gives the steady equations.  Geometry is the (possibly curved) P2 map.
+With ``jac = False`` the kernel fills only the residual (a Newton iteration that keeps
+its factorisation needs no Jacobian).
 """
 
 import numpy as np
@@ -19,8 +21,8 @@ NDOF = 17
 
 @njit(cache=True, fastmath={"reassoc", "contract"})
 def fluid_cells(coords, ue, uold, ugrid, pe, xc, h, force, rho, eta, inv_dt,
-                qw, phi, dphi, geo, dgeo, A, b):
-    """Fill A (k, 17, 17) and b (k, 17) for cells with geometry ``coords`` (k, 6, 2).
+                qw, phi, dphi, geo, dgeo, jac, A, b):
+    """Fill b (k, 17) and, if ``jac``, A (k, 17, 17) for cells with geometry ``coords`` (k, 6, 2).
 
     ``ue, uold, ugrid`` (k, 7, 2) nodal velocities, ``pe`` (k, 3), ``force`` (k, nq, 2)
     body force per volume at the quadrature points; ``qw, phi, dphi, geo, dgeo`` the
@@ -88,6 +90,8 @@ def fluid_cells(coords, ue, uold, ugrid, pe, xc, h, force, rho, eta, inv_dt,
                 gi1 = G[i, 1] * dx
                 b[e, 2 * i] += rm0 * fi + s00 * gi0 + s01 * gi1
                 b[e, 2 * i + 1] += rm1 * fi + s01 * gi0 + s11 * gi1
+                if not jac:
+                    continue
                 wf[i, q] = fi
                 wg0[i, q] = gi0
                 wg1[i, q] = gi1
@@ -101,6 +105,8 @@ def fluid_cells(coords, ue, uold, ugrid, pe, xc, h, force, rho, eta, inv_dt,
             for m in range(3):
                 ps[m, q] = psi[m]
                 b[e, 14 + m] -= psi[m] * div * dx
+        if not jac:
+            continue
         # ∂R_ic/∂u_jd = Σ_q [ρ(φ_j/Δt + c·∇φ_j) φ_i + ρ ∂_d u_c φ_j φ_i
         #               + η ∇φ_j·∇φ_i δ_cd + η ∂_c φ_j ∂_d φ_i] dx   (d: the δ_cd part)
         for i in range(7):

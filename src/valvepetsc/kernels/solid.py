@@ -28,12 +28,12 @@ from numba import njit
 
 
 @njit(cache=True)
-def neohookean(A, b, cells, quads, x, p, gradN, dV, psi, G, dt):
-    """Element Jacobians and residuals of the neo-Hookean Q2–P1 solid (Eqs. 12–13).
+def neohookean(A, b, cells, quads, x, p, gradN, dV, psi, G, dt, jac):
+    """Element residuals and, if ``jac``, Jacobians of the neo-Hookean Q2–P1 solid (Eqs. 12–13).
 
     Parameters
     ----------
-    A : (k, 21, 21) float64, out.  b : (k, 21) float64, out.
+    A : (k, 21, 21) float64, out (untouched unless ``jac``).  b : (k, 21) float64, out.
     cells : (k,) int64 quads to compute.
     quads : (nc, 9) int64 node numbers.
     x : (nn, 2) float64 configuration x^{n+1} = x^n + Δt u_s.
@@ -42,6 +42,7 @@ def neohookean(A, b, cells, quads, x, p, gradN, dV, psi, G, dt):
     dV : (nc, nq) float64 quadrature weight × det(dX/dξ).
     psi : (nc, nq, 3) float64 pressure basis at the quadrature points.
     G, dt : float64 shear modulus and time step (Δt multiplies d/du_s).
+    jac : bool, fill A as well.
     """
     nq = gradN.shape[1]
     F = np.empty((2, 2))
@@ -52,8 +53,9 @@ def neohookean(A, b, cells, quads, x, p, gradN, dV, psi, G, dt):
         e = cells[c]
         for r in range(21):
             b[c, r] = 0.0
-            for s in range(21):
-                A[c, r, s] = 0.0
+            if jac:
+                for s in range(21):
+                    A[c, r, s] = 0.0
         for q in range(nq):
             g = gradN[e, q]
             F00 = 0.0
@@ -80,6 +82,13 @@ def neohookean(A, b, cells, quads, x, p, gradN, dV, psi, G, dt):
             for i in range(2):
                 for jj in range(2):
                     P[i, jj] = G * J * (F[i, jj] - Fi[jj, i]) - pq * J * Fi[jj, i]
+            for a in range(9):
+                for i in range(2):
+                    b[c, 2 * a + i] += w * (P[i, 0] * g[a, 0] + P[i, 1] * g[a, 1])
+            for m in range(3):
+                b[c, 18 + m] -= w * psi[e, q, m] * (J - 1.0)
+            if not jac:
+                continue
             for i in range(2):
                 for jj in range(2):
                     for k in range(2):
@@ -88,11 +97,6 @@ def neohookean(A, b, cells, quads, x, p, gradN, dV, psi, G, dt):
                             A4[i, jj, k, L] = G * J * (Fi[L, k] * F[i, jj] + d) - (G + pq) * J * (
                                 Fi[L, k] * Fi[jj, i] - Fi[jj, k] * Fi[L, i]
                             )
-            for a in range(9):
-                for i in range(2):
-                    b[c, 2 * a + i] += w * (P[i, 0] * g[a, 0] + P[i, 1] * g[a, 1])
-            for m in range(3):
-                b[c, 18 + m] -= w * psi[e, q, m] * (J - 1.0)
             # u–u block (Δt K^s)
             for a in range(9):
                 for i in range(2):
