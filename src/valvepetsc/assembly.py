@@ -221,10 +221,9 @@ def _replace_rows(data, indptr, diag, rows_local):
 
 
 @njit(cache=True)
-def _invert_small(M, out):
-    """out = M⁻¹ of a small dense matrix (Gauss–Jordan, partial pivoting)."""
-    n = M.shape[0]
-    W = M.copy()
+def _invert_small(W, out):
+    """out = W⁻¹ of a small dense matrix (Gauss–Jordan, partial pivoting; W is overwritten)."""
+    n = W.shape[0]
     for i in range(n):
         for j in range(n):
             out[i, j] = 1.0 if i == j else 0.0
@@ -256,15 +255,13 @@ def condense(A, which, local, fixed, Minv, Alo, Aol):
     For element ``e = which[m]``: Minv[m] = A_ll⁻¹, Alo[m] = A[e, local, :],
     Aol[m] = A[e, :, local] with the rows of Dirichlet dofs (``fixed[e]``) zero (their
     Jacobian rows are identity rows), and in place the Schur complement
-    A_oo ← A_oo − A_ol A_ll⁻¹ A_lo.
+    A_oo ← A_oo − A_ol A_ll⁻¹ A_lo (the rows and columns of ``local`` are left
+    meaningless: the condensed pattern has no slots for them).
     """
     nd = A.shape[1]
     nl = local.size
     M = np.empty((nl, nl))
     T = np.empty((nl, nd))
-    is_local = np.zeros(nd, dtype=np.bool_)
-    for a in range(nl):
-        is_local[local[a]] = True
     for m in range(which.size):
         e = which[m]
         for a in range(nl):
@@ -283,16 +280,20 @@ def condense(A, which, local, fixed, Minv, Alo, Aol):
                 for c in range(nl):
                     s += Minv[m, a, c] * Alo[m, c, j]
                 T[a, j] = s
-        for i in range(nd):
-            if is_local[i]:
-                continue
-            for j in range(nd):
-                if is_local[j]:
-                    continue
-                s = 0.0
-                for a in range(nl):
-                    s += Aol[m, i, a] * T[a, j]
-                A[e, i, j] -= s
+        for i in range(nd):  # the whole block: rows and columns of ``local`` are dropped
+            for a in range(nl):
+                c = Aol[m, i, a]
+                for j in range(nd):
+                    A[e, i, j] -= c * T[a, j]
+
+
+@njit(cache=True)
+def _others(nd, local):
+    """The positions 0 … nd − 1 that are not in ``local``."""
+    is_local = np.zeros(nd, dtype=np.bool_)
+    for a in range(local.size):
+        is_local[local[a]] = True
+    return np.flatnonzero(~is_local)
 
 
 @njit(cache=True)
@@ -325,17 +326,14 @@ def condensed_rhs(r, dofs, local, Minv, Aol, rows, rhs):
 def recover_local(r, y, dofs, local, Minv, Alo, rows, out):
     """out[rows[m, a]] = (A_ll⁻¹ (r_l − A_lo y_o))_a: the condensed dofs of the solution
     of J y = r from its other dofs ``y`` (full vector, every rank)."""
-    nd = dofs.shape[1]
     nl = local.size
     t = np.empty(nl)
-    is_local = np.zeros(nd, dtype=np.bool_)
-    for a in range(nl):
-        is_local[local[a]] = True
+    other = _others(dofs.shape[1], local)
     for m in range(dofs.shape[0]):
         for a in range(nl):
             s = r[dofs[m, local[a]]]
-            for j in range(nd):
-                if not is_local[j] and dofs[m, j] >= 0:
+            for j in other:
+                if dofs[m, j] >= 0:
                     s -= Alo[m, a, j] * y[dofs[m, j]]
             t[a] = s
         for a in range(nl):

@@ -20,6 +20,31 @@ def fluid_sizes(mesh: TriMesh) -> dict[str, int]:
     return {"uf": 2 * mesh.n_p2plus, "pf": 3 * mesh.nt}
 
 
+def velocity_scale(bcs, rho: float) -> float:
+    """U of a run's conditions: the largest prescribed velocity amplitude or √(p/ρ) of the
+    largest boundary pressure amplitude, whichever is larger (1 if there is neither)."""
+    U = 0.0
+    for bc in bcs:
+        for prof in (bc.u1, bc.u2):
+            if prof is not None:
+                U = max(U, abs(prof.amplitude))
+        if bc.p is not None:
+            U = max(U, np.sqrt(abs(bc.p.amplitude) / rho))
+    return U or 1.0
+
+
+def residual_scales(mesh: TriMesh, rho: float, eta: float, U: float) -> dict[str, float]:
+    """Sizes of the fluid rows of the residual, for Newton's per-field stopping test
+    (:mod:`valvepetsc.newton`): with the velocity scale U (:func:`velocity_scale`),
+    L = √|Ω| and the stress σ = ρU² + ηU/L (dynamic pressure plus viscous stress), the
+    momentum rows (force per depth) have the size σ L and the continuity rows (volume
+    rate per depth) U L."""
+    p = mesh.points[mesh.triangles]
+    area = 0.5 * np.abs(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])).sum()
+    L = float(np.sqrt(area))
+    return {"uf": (rho * U**2 + eta * U / L) * L, "pf": U * L}
+
+
 def velocity_dofs(layout, nodes: np.ndarray, comp: int) -> np.ndarray:
     """Global dofs of component ``comp`` of the velocity at P2+ ``nodes``."""
     return layout.offset["uf"] + 2 * np.asarray(nodes, dtype=np.int64) + comp

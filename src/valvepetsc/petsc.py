@@ -21,7 +21,7 @@ DEFAULTS = MappingProxyType(
         "snes_type": "newtonls",
         "snes_linesearch_type": "basic",
         "snes_rtol": 1e-10,
-        "snes_atol": 1e-10,
+        "snes_atol": 1e-10,  # × each field's residual scale (valvepetsc.newton)
         "snes_stol": 1e-14,
         "snes_max_it": 25,
         "ksp_type": "preonly",

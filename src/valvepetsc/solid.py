@@ -61,6 +61,16 @@ def _us_dofs(layout, nodes: np.ndarray) -> np.ndarray:
     return layout.offset["us"] + 2 * nodes[:, None] + np.arange(2)
 
 
+def residual_scales(mesh: SolidMesh, G: float) -> dict[str, float]:
+    """Sizes of the solid rows of the residual, for Newton's per-field stopping test
+    (:mod:`valvepetsc.newton`): with L the solid's diameter, momentum rows (stress times
+    length) G L, incompressibility rows (area) |Ω0|, contact rows (c δ with c of the
+    order of G) G L.  Their round-off floor is ~1e-16 of these."""
+    L = float(np.linalg.norm(np.ptp(mesh.X, axis=0)))
+    _, dV, _ = reference_tables(mesh)
+    return {"us": G * L, "ps": float(dV.sum()), "lc": G * L}
+
+
 @lru_cache(maxsize=8)  # per reference mesh: the FSI loop builds a SolidTerm every step
 def reference_tables(mesh: SolidMesh, n: int = 3):
     """Per-quad quadrature data in the reference configuration.
@@ -490,11 +500,11 @@ def quasi_static(problem: SolidProblem, factors: Sequence[float],
 
     mesh = problem.mesh
     layout = layout_for(problem, comm)
-    diam = float(np.linalg.norm(mesh.X.max(axis=0) - mesh.X.min(axis=0)))
-    # residuals are forces (G × length): an absolute floor far below any load of interest;
-    # the contact rows (c δ) may exceed the first residual by far: no divergence test
-    options = {"snes_atol": 1e-13 * problem.G * diam, "snes_divergence_tolerance": -1,
-               **(options or {})}
+    # each field against its own scale (G L for forces): an absolute floor far below any
+    # load of interest; the contact rows (c δ) may exceed the first residual by far: no
+    # divergence test
+    options = {"snes_atol": 1e-13, "snes_divergence_tolerance": -1, **(options or {})}
+    scales = residual_scales(mesh, problem.G)
     us, ps = layout.field_slice("us"), layout.field_slice("ps")
     xn = mesh.X.copy()
     state = np.zeros(layout.size)
@@ -509,13 +519,13 @@ def quasi_static(problem: SolidProblem, factors: Sequence[float],
         x0[bc.dofs] = bc.values
         assembler = Assembler(layout, terms, bc)
         try:
-            return terms, solve(assembler, x0, options, prefix), 0
+            return terms, solve(assembler, x0, options, prefix, scales), 0
         except NewtonFailure as err:
             if not fallback:
                 raise
             its0 = err.its
         try:
-            return terms, solve(assembler, x0, {**options, **fallback}, prefix), its0
+            return terms, solve(assembler, x0, {**options, **fallback}, prefix, scales), its0
         except NewtonFailure as err:
             err.its += its0
             raise

@@ -14,6 +14,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from time import perf_counter
+from types import MappingProxyType
 
 from mpi4py import MPI
 from petsc4py import PETSc
@@ -30,13 +31,15 @@ from valvepetsc.cutcell.adapt import AdaptedMesh, adapt
 from valvepetsc.cutcell.curve import Curve, CutCellError
 from valvepetsc.cutcell.smooth import SmoothingOptions
 from valvepetsc.flow import load_mesh
-from valvepetsc.fluid import FluidTerm, VelocityConditions, fluid_sizes, natural_terms
+from valvepetsc.fluid import (FluidTerm, VelocityConditions, fluid_sizes, natural_terms, residual_scales,
+                              velocity_scale)
 from valvepetsc.fsi import Coupling, coupling_terms
 from valvepetsc.layout import Layout
 from valvepetsc.mesh import MeshError, TriMesh
 from valvepetsc.petsc import EVENTS
 from valvepetsc.muscle import ChordTerm
 from valvepetsc.solid import ContactTerm, SolidTerm
+from valvepetsc.solid import residual_scales as solid_scales
 from valvepetsc.solidmesh import SolidMesh, from_quads, strip
 
 MAX_HALVINGS = 3
@@ -45,6 +48,17 @@ HISTORY = ("step", "t", "dt", "tip_x", "tip_y", "contact_active", "contact_force
            "rod_force", "rod_error", "triangles", "coupling_edges",
            "newton_its", "t_adapt", "t_map", "t_assemble", "t_factor", "t_solve", "t_step")
 NO_MUSCLE = dict.fromkeys(("A_x", "stop_gap", "stop_force", "rod_force", "rod_error"), float("nan"))
+#: Newton defaults of the FSI runs (over valvepetsc.petsc.DEFAULTS, under the run file's
+#: [petsc] table and the command line).
+NEWTON = MappingProxyType({
+    "snes_divergence_tolerance": -1,  # contact rows (c δ) may start far above the first residual
+    # MUMPS's AMD ordering: its analysis took 0.014 s against METIS's 0.066 s on a condensed
+    # 5.1 system (25k unknowns), the numeric factorisation the same 0.046 s (measured)
+    "mat_mumps_icntl_7": 0,
+    # modified Newton: one factorisation per step while each iteration shrinks the residual
+    # by 1e-2 or more (5.1: 3 iterations, 1 factorisation instead of 2 and 2, measured)
+    "newton_reuse_contraction": 0.2,
+})
 LU_EVENTS = {"t_factor": ("MatLUFactorSym", "MatLUFactorNum"), "t_solve": ("MatSolve",)}
 
 
@@ -126,10 +140,11 @@ class FSISimulation:
             self.ell = float(np.linalg.norm(self.solid.X[self.tip] - np.array(self.muscle.A)))
         self.smoothing = SmoothingOptions(layers=run.cutcell.smoothing_layers)
         self.out = Path(run.output)
-        # The solid rows cancel stresses of size G: their round-off floor is ~1e-16 G L.
-        length = float(np.ptp(self.solid.X, axis=0).max())
-        self.newton_defaults = {"snes_atol": 1e-12 * run.solid.G * length,
-                                "snes_divergence_tolerance": -1}
+        # Newton holds each field to its own residual scale (valvepetsc.newton)
+        U = velocity_scale(run.bcs, run.fluid.rho)
+        self.scales = {**residual_scales(self.base, run.fluid.rho, run.fluid.eta, U),
+                       **solid_scales(self.solid, run.solid.G),
+                       "lf": U * float(np.linalg.norm(np.ptp(self.solid.X, axis=0)))}
         PETSc.Log.begin()
         if run.checkpoint.restart:
             self.state = self._read_checkpoint(run.checkpoint.restart)
@@ -214,7 +229,7 @@ class FSISimulation:
         ev0 = {k: _event_time(v) for k, v in LU_EVENTS.items()}
         t0 = perf_counter()
         layout, fluid, solid, contact, coupling, chord, asm, x0 = self._system(am, st, dt, t)
-        res = newton.solve(asm, x0, {**self.newton_defaults, **self.cfg.petsc})
+        res = newton.solve(asm, x0, {**NEWTON, **self.cfg.petsc}, scales=self.scales)
         x = res.x
         us = x[layout.field_slice("us")].copy()
         nn2 = 2 * self.solid.nn
