@@ -6,6 +6,7 @@ pressure dof ``m`` of triangle ``t`` → ``offset_pf + 3t + m``.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Callable
 
 import numpy as np
@@ -50,6 +51,13 @@ def velocity_dofs(layout, nodes: np.ndarray, comp: int) -> np.ndarray:
     return layout.offset["uf"] + 2 * np.asarray(nodes, dtype=np.int64) + comp
 
 
+@lru_cache(maxsize=4)
+def _reference(degree: int):
+    """Quadrature points and weights, P2+ and P2 tabulations on the reference triangle."""
+    X, w = quadrature.triangle(degree)
+    return (X, w, *elements.p2plus(X), *elements.p2(X))
+
+
 class FluidTerm:
     """Backward-Euler ALE Navier–Stokes on every triangle (Eqs. 1–3, 19).
 
@@ -75,7 +83,6 @@ class FluidTerm:
         self.mesh, self.layout = mesh, layout
         self.rho, self.eta = float(rho), float(eta)
         self.inv_dt = 0.0 if dt is None else 1.0 / float(dt)
-        self.force = force
         nodes = mesh.cell_nodes()
         self.nodes = nodes
         udofs = layout.offset["uf"] + 2 * nodes[:, :, None] + np.arange(2)
@@ -83,30 +90,21 @@ class FluidTerm:
         self.dofs = np.concatenate([udofs.reshape(mesh.nt, 14), pdofs], axis=1)
         self.coords = np.ascontiguousarray(mesh.cell_coords())
         self.xc, self.h = elements.p1disc_scale(self.coords[:, :3])
-        X, self.qw = quadrature.triangle(degree)
-        self.phi, self.dphi = elements.p2plus(X)
-        self.geo, self.dgeo = elements.p2(X)
-        self.qX = X
+        X, self.qw, self.phi, self.dphi, self.geo, self.dgeo = _reference(degree)
+        self._force = np.zeros((mesh.nt, len(self.qw), 2)) if force is None else \
+            np.ascontiguousarray(force(elements.geometry_map(self.coords, X)), dtype=np.float64)
         self.u_old = np.zeros((mesh.n_p2plus, 2))
         self.u_grid = np.zeros((mesh.n_p2plus, 2))
 
     def element_arrays(self, x: np.ndarray, cells: np.ndarray,
                        jacobian: bool = True) -> tuple[np.ndarray | None, np.ndarray]:
         k = len(cells)
-        d = self.dofs[cells]
-        ue = x[d[:, :14]].reshape(k, 7, 2)
-        pe = x[d[:, 14:]]
-        nodes = self.nodes[cells]
-        coords = self.coords[cells]
-        if self.force is None:
-            force = np.zeros((k, len(self.qw), 2))
-        else:
-            force = np.ascontiguousarray(self.force(elements.geometry_map(coords, self.qX)))
         A = np.empty((k if jacobian else 0, NDOF, NDOF))
         b = np.empty((k, NDOF))
-        fluid_cells(coords, ue, self.u_old[nodes], self.u_grid[nodes], pe, self.xc[cells],
-                    self.h[cells], force, self.rho, self.eta, self.inv_dt, self.qw, self.phi,
-                    self.dphi, self.geo, self.dgeo, jacobian, A, b)
+        fluid_cells(np.asarray(cells, dtype=np.int64), self.nodes, self.coords, self.velocity(x),
+                    self.u_old, self.u_grid, self.pressure(x), self.xc, self.h, self._force, self.rho,
+                    self.eta, self.inv_dt, self.qw, self.phi, self.dphi, self.geo, self.dgeo, jacobian,
+                    A, b)
         return (A if jacobian else None), b
 
     def velocity(self, x: np.ndarray) -> np.ndarray:
@@ -219,8 +217,8 @@ class VelocityConditions:
     """
 
     def __init__(self, mesh: TriMesh, layout, bcs):
-        xn = mesh.node_coords()
-        entries: dict[int, tuple] = {}
+        xn = np.concatenate([mesh.points, mesh.midpoints])  # boundary nodes are P2 nodes
+        dofs, space, which, profiles = [], [], [], []  # which: index into profiles, −1 for 0
         for bc in bcs:
             nodes = mesh.boundary_nodes(bc.boundary)
             if bc.kind == "velocity":
@@ -229,19 +227,23 @@ class VelocityConditions:
                 for comp, prof in ((0, bc.u1), (1, bc.u2)):
                     if prof is None:
                         continue
-                    space = prof.amplitude * _space_factor(prof, xn[nodes], axis)
-                    for d, s in zip(velocity_dofs(layout, nodes, comp), space):
-                        entries[int(d)] = (s, prof)
+                    dofs.append(velocity_dofs(layout, nodes, comp))
+                    space.append(prof.amplitude * _space_factor(prof, xn[nodes], axis))
+                    which.append(np.full(len(nodes), len(profiles)))
+                    profiles.append(prof)
             elif bc.kind == "slip":
                 comp = _part_axis(mesh, bc.boundary)  # x = const. line: normal is x
-                for d in velocity_dofs(layout, nodes, comp):
-                    entries[int(d)] = (0.0, None)
-        order = sorted(entries)
-        self.dofs = np.array(order, dtype=np.int64)
-        self._space = np.array([entries[d][0] for d in order])
-        profiles = [entries[d][1] for d in order]
-        uniq = list({id(p): p for p in profiles if p is not None}.values())
-        self._groups = [(p, np.array([q is p for q in profiles])) for p in uniq]
+                dofs.append(velocity_dofs(layout, nodes, comp))
+                space.append(np.zeros(len(nodes)))
+                which.append(np.full(len(nodes), -1))
+        if not dofs:
+            dofs, space, which = [np.zeros(0, np.int64)], [np.zeros(0)], [np.zeros(0, np.int64)]
+        d = np.concatenate(dofs)
+        self.dofs, last = np.unique(d[::-1], return_index=True)  # sorted; the last condition wins
+        last = len(d) - 1 - last
+        self._space = np.concatenate(space)[last]
+        which = np.concatenate(which)[last]
+        self._groups = [(p, which == i) for i, p in enumerate(profiles) if np.any(which == i)]
 
     def values(self, t: float) -> np.ndarray:
         """Dirichlet values at time ``t``."""

@@ -112,6 +112,13 @@ class State:
     u: np.ndarray  # (n_p2plus(M*), 2) velocity mapped onto M*
     u_grid: np.ndarray  # (n_p2plus(M*), 2) grid velocity on M*
     a: float = float("nan")  # muscle point A's x at tⁿ
+    # rates over the last step, the slopes of the Newton start's extrapolation (None: 0)
+    dus: np.ndarray | None = None  # (u_sⁿ − u_sⁿ⁻¹)/Δt
+    dlc: np.ndarray | None = None  # (λ^cⁿ − λ^cⁿ⁻¹)/Δt
+    du: np.ndarray | None = None  # (uⁿ − uⁿ⁻¹)/Δt on M* (mapped with uⁿ)
+
+
+RATES = ("dus", "dlc", "du")
 
 
 class FSISimulation:
@@ -215,10 +222,10 @@ class FSISimulation:
         vals = np.concatenate([vbc.values(t), np.zeros(len(sdofs) + len(disabled))])
         assembler = Assembler(layout, terms, Dirichlet(dofs, vals))
         x0 = np.zeros(layout.size)
-        x0[layout.field_slice("uf")] = st.u.ravel()
-        x0[layout.field_slice("us")] = st.us
+        x0[layout.field_slice("uf")] = _extrapolate(st.u, st.du, dt).ravel()
+        x0[layout.field_slice("us")] = _extrapolate(st.us, st.dus, dt)
         x0[layout.field_slice("ps")] = st.ps
-        x0[layout.field_slice("lc")] = st.lc
+        x0[layout.field_slice("lc")] = _extrapolate(st.lc, st.dlc, dt)
         x0[dofs] = vals
         return layout, fluid, solid, contact, coupling, chord, assembler, x0
 
@@ -239,11 +246,14 @@ class FSISimulation:
         with _event("adapt"):
             new = self._adapt(xs)
         t2 = perf_counter()
-        with _event("map"):
-            u_new, u_grid = ale_map(am, fluid.velocity(x).copy(), dt, new)
+        u = fluid.velocity(x)
+        with _event("map"):  # uⁿ⁺¹ and its rate, both moved to M**
+            mapped, u_grid = ale_map(am, np.hstack([u, (u - st.u) / dt]), dt, new, gamma_velocity=u)
         t3 = perf_counter()
-        nxt = State(st.step + 1, t, xs, us, x[layout.field_slice("ps")].copy(),
-                    x[layout.field_slice("lc")].copy(), u_new, u_grid, a)
+        lc = x[layout.field_slice("lc")].copy()
+        nxt = State(st.step + 1, t, xs, us, x[layout.field_slice("ps")].copy(), lc,
+                    np.ascontiguousarray(mapped[:, :2]), u_grid, a, (us - st.us) / dt,
+                    (lc - st.lc) / dt, np.ascontiguousarray(mapped[:, 2:]))
         q = self._quantities(am, x, layout, fluid, contact, coupling, st.xs, xs, t)
         q.update(chord.state(x) if chord else NO_MUSCLE)
         ev1 = {k: _event_time(v) for k, v in LU_EVENTS.items()}
@@ -358,8 +368,9 @@ class FSISimulation:
         tmp = path.with_suffix(".h5.tmp")
         with h5py.File(tmp, "w") as f:
             f.attrs["step"], f.attrs["t"], f.attrs["a"] = st.step, st.t, st.a
-            for k in ("xs", "us", "ps", "lc", "u", "u_grid"):
-                f[k] = getattr(st, k)
+            for k in ("xs", "us", "ps", "lc", "u", "u_grid", *RATES):
+                if getattr(st, k) is not None:
+                    f[k] = getattr(st, k)
         tmp.replace(path)
 
     def _read_checkpoint(self, path: Path) -> State:
@@ -367,7 +378,8 @@ class FSISimulation:
             raise ConfigError(f"{self.cfg.path}: checkpoint not found: {path}")
         with h5py.File(path, "r") as f:
             st = State(int(f.attrs["step"]), float(f.attrs["t"]), *(f[k][()] for k in
-                       ("xs", "us", "ps", "lc", "u", "u_grid")), float(f.attrs["a"]))
+                       ("xs", "us", "ps", "lc", "u", "u_grid")), float(f.attrs["a"]),
+                       *(f[k][()] if k in f else None for k in RATES))
         if st.xs.shape != self.solid.X.shape:
             raise ConfigError(f"{self.cfg.path}: checkpoint {path} is for another solid mesh")
         return st
@@ -474,6 +486,11 @@ def _event(name: str):
         yield
     finally:
         EVENTS[name].end()
+
+
+def _extrapolate(v: np.ndarray, rate: np.ndarray | None, dt: float) -> np.ndarray:
+    """The Newton start of a field: linear extrapolation from its last value and rate."""
+    return v if rate is None else v + dt * rate
 
 
 def _event_time(names) -> float:

@@ -20,18 +20,20 @@ NDOF = 17
 
 
 @njit(cache=True, fastmath={"reassoc", "contract"})
-def fluid_cells(coords, ue, uold, ugrid, pe, xc, h, force, rho, eta, inv_dt,
+def fluid_cells(cells, nodes, coords, u, uold, ugrid, pe, xc, h, force, rho, eta, inv_dt,
                 qw, phi, dphi, geo, dgeo, jac, A, b):
-    """Fill b (k, 17) and, if ``jac``, A (k, 17, 17) for cells with geometry ``coords`` (k, 6, 2).
+    """Fill b (k, 17) and, if ``jac``, A (k, 17, 17) of the triangles ``cells`` (k,).
 
-    ``ue, uold, ugrid`` (k, 7, 2) nodal velocities, ``pe`` (k, 3), ``force`` (k, nq, 2)
-    body force per volume at the quadrature points; ``qw, phi, dphi, geo, dgeo`` the
-    reference rule and tabulations.
+    Per triangle of the mesh: ``nodes`` (nt, 7) P2+ nodes, ``coords`` (nt, 6, 2) geometry,
+    ``pe`` (nt, 3) pressure dofs, ``xc, h`` the P1disc centres and scales, ``force``
+    (nt, nq, 2) body force per volume at the quadrature points; ``u, uold, ugrid``
+    (n_p2plus, 2) nodal velocities; ``qw, phi, dphi, geo, dgeo`` the reference rule and
+    tabulations.
 
     The quadrature loop fills per-point factors with the point index last; the Jacobian
     entries are then sums over points, which vectorise.
     """
-    k = coords.shape[0]
+    k = cells.shape[0]
     nq = qw.shape[0]
     J = np.empty((2, 2))
     G = np.empty((7, 2))
@@ -45,9 +47,10 @@ def fluid_cells(coords, ue, uold, ugrid, pe, xc, h, force, rho, eta, inv_dt,
     eg1 = np.empty((7, nq))
     gu = np.empty((4, nq))  # ρ ∂u_c/∂x_d, cd = 00, 01, 10, 11
     ps = np.empty((3, nq))  # ψ_m
-    for e in range(k):
+    for c in range(k):
+        e = cells[c]
         for i in range(NDOF):
-            b[e, i] = 0.0
+            b[c, i] = 0.0
         for q in range(nq):
             det = p2_jacobian(coords, e, dgeo, q, J)
             dx = qw[q] * abs(det)
@@ -62,14 +65,15 @@ def fluid_cells(coords, ue, uold, ugrid, pe, xc, h, force, rho, eta, inv_dt,
             g00 = g01 = g10 = g11 = 0.0  # ∂u_c/∂x_d
             for a in range(7):
                 f = phi[q, a]
-                ua0 = ue[e, a, 0]
-                ua1 = ue[e, a, 1]
+                n = nodes[e, a]
+                ua0 = u[n, 0]
+                ua1 = u[n, 1]
                 u0 += f * ua0
                 u1 += f * ua1
-                uo0 += f * uold[e, a, 0]
-                uo1 += f * uold[e, a, 1]
-                w0 += f * ugrid[e, a, 0]
-                w1 += f * ugrid[e, a, 1]
+                uo0 += f * uold[n, 0]
+                uo1 += f * uold[n, 1]
+                w0 += f * ugrid[n, 0]
+                w1 += f * ugrid[n, 1]
                 g00 += ua0 * G[a, 0]
                 g01 += ua0 * G[a, 1]
                 g10 += ua1 * G[a, 0]
@@ -88,8 +92,8 @@ def fluid_cells(coords, ue, uold, ugrid, pe, xc, h, force, rho, eta, inv_dt,
                 fi = phi[q, i] * dx
                 gi0 = G[i, 0] * dx
                 gi1 = G[i, 1] * dx
-                b[e, 2 * i] += rm0 * fi + s00 * gi0 + s01 * gi1
-                b[e, 2 * i + 1] += rm1 * fi + s01 * gi0 + s11 * gi1
+                b[c, 2 * i] += rm0 * fi + s00 * gi0 + s01 * gi1
+                b[c, 2 * i + 1] += rm1 * fi + s01 * gi0 + s11 * gi1
                 if not jac:
                     continue
                 wf[i, q] = fi
@@ -104,7 +108,7 @@ def fluid_cells(coords, ue, uold, ugrid, pe, xc, h, force, rho, eta, inv_dt,
             gu[3, q] = rho * g11
             for m in range(3):
                 ps[m, q] = psi[m]
-                b[e, 14 + m] -= psi[m] * div * dx
+                b[c, 14 + m] -= psi[m] * div * dx
         if not jac:
             continue
         # ∂R_ic/∂u_jd = Σ_q [ρ(φ_j/Δt + c·∇φ_j) φ_i + ρ ∂_d u_c φ_j φ_i
@@ -119,17 +123,17 @@ def fluid_cells(coords, ue, uold, ugrid, pe, xc, h, force, rho, eta, inv_dt,
                     k01 += gu[1, q] * fij + wg1[i, q] * eg0[j, q]
                     k10 += gu[2, q] * fij + wg0[i, q] * eg1[j, q]
                     k11 += d + gu[3, q] * fij + wg1[i, q] * eg1[j, q]
-                A[e, 2 * i, 2 * j] = k00
-                A[e, 2 * i, 2 * j + 1] = k01
-                A[e, 2 * i + 1, 2 * j] = k10
-                A[e, 2 * i + 1, 2 * j + 1] = k11
+                A[c, 2 * i, 2 * j] = k00
+                A[c, 2 * i, 2 * j + 1] = k01
+                A[c, 2 * i + 1, 2 * j] = k10
+                A[c, 2 * i + 1, 2 * j + 1] = k11
             for m in range(3):
                 b0 = b1 = 0.0
                 for q in range(nq):
                     b0 += ps[m, q] * wg0[i, q]
                     b1 += ps[m, q] * wg1[i, q]
-                A[e, 2 * i, 14 + m] = A[e, 14 + m, 2 * i] = -b0
-                A[e, 2 * i + 1, 14 + m] = A[e, 14 + m, 2 * i + 1] = -b1
+                A[c, 2 * i, 14 + m] = A[c, 14 + m, 2 * i] = -b0
+                A[c, 2 * i + 1, 14 + m] = A[c, 14 + m, 2 * i + 1] = -b1
         for m in range(3):
             for n in range(3):
-                A[e, 14 + m, 14 + n] = 0.0
+                A[c, 14 + m, 14 + n] = 0.0
