@@ -14,8 +14,6 @@ its factorisation needs no Jacobian).
 import numpy as np
 from numba import njit
 
-from valvepetsc.kernels.tensor import p1disc_basis, p2_jacobian, physical_gradients
-
 NDOF = 17
 
 
@@ -30,99 +28,133 @@ def fluid_cells(cells, nodes, coords, u, uold, ugrid, pe, xc, h, force, rho, eta
     (n_p2plus, 2) nodal velocities; ``qw, phi, dphi, geo, dgeo`` the reference rule and
     tabulations.
 
-    The quadrature loop fills per-point factors with the point index last; the Jacobian
-    entries are then sums over points, which vectorise.
+    Every quantity at the quadrature points is an array over the points (the point index
+    last), built by loops over nodes with the points innermost, and the residual and
+    Jacobian entries are sums over points: all of it vectorises.
     """
     k = cells.shape[0]
     nq = qw.shape[0]
-    J = np.empty((2, 2))
-    G = np.empty((7, 2))
-    psi = np.empty(3)
     phiT = np.ascontiguousarray(phi[:, :7].T)  # (7, nq)
+    dphi0 = np.ascontiguousarray(dphi[:, :7, 0].T)  # (7, nq) reference gradients
+    dphi1 = np.ascontiguousarray(dphi[:, :7, 1].T)
+    geoT = np.ascontiguousarray(geo.T)  # (6, nq)
+    dgeo0 = np.ascontiguousarray(dgeo[:, :, 0].T)
+    dgeo1 = np.ascontiguousarray(dgeo[:, :, 1].T)
+    J = np.empty((4, nq))  # dx_i/dX_j, ij = 00, 01, 10, 11
+    X = np.empty((2, nq))  # physical point
+    dx = np.empty(nq)
+    G0 = np.empty((7, nq))  # ∂φ_a/∂x
+    G1 = np.empty((7, nq))  # ∂φ_a/∂y
+    f = np.empty((6, nq))  # u0, u1, u_old 0, 1, u_grid 0, 1
+    g = np.empty((4, nq))  # ∂u_c/∂x_d, cd = 00, 01, 10, 11
+    ps = np.empty((3, nq))  # ψ_m
+    r = np.empty((6, nq))  # residual factors of φ_i (2), of ∂φ_i/∂x, ∂φ_i/∂y (2 × 2) … dx
+    div = np.empty(nq)
     wf = np.empty((7, nq))  # test function φ_i dx
     wg0 = np.empty((7, nq))  # ∂φ_i/∂x dx
     wg1 = np.empty((7, nq))
     adv = np.empty((7, nq))  # ρ (φ_j/Δt + c·∇φ_j)
-    eg0 = np.empty((7, nq))  # η ∂φ_j/∂x
-    eg1 = np.empty((7, nq))
-    gu = np.empty((4, nq))  # ρ ∂u_c/∂x_d, cd = 00, 01, 10, 11
-    ps = np.empty((3, nq))  # ψ_m
+    gu = np.empty((4, nq))  # ρ ∂u_c/∂x_d dx
     for c in range(k):
         e = cells[c]
-        for i in range(NDOF):
-            b[c, i] = 0.0
+        J[:] = 0.0
+        X[:] = 0.0
+        for m in range(6):
+            cx = coords[e, m, 0]
+            cy = coords[e, m, 1]
+            for q in range(nq):
+                J[0, q] += cx * dgeo0[m, q]
+                J[1, q] += cx * dgeo1[m, q]
+                J[2, q] += cy * dgeo0[m, q]
+                J[3, q] += cy * dgeo1[m, q]
+                X[0, q] += cx * geoT[m, q]
+                X[1, q] += cy * geoT[m, q]
         for q in range(nq):
-            det = p2_jacobian(coords, e, dgeo, q, J)
-            dx = qw[q] * abs(det)
-            physical_gradients(dphi, q, J, det, G)
-            x0 = 0.0
-            x1 = 0.0
-            for m in range(6):
-                x0 += geo[q, m] * coords[e, m, 0]
-                x1 += geo[q, m] * coords[e, m, 1]
-            p1disc_basis(x0, x1, xc, h, e, psi)
-            u0 = u1 = uo0 = uo1 = w0 = w1 = 0.0
-            g00 = g01 = g10 = g11 = 0.0  # ∂u_c/∂x_d
+            det = J[0, q] * J[3, q] - J[1, q] * J[2, q]
+            dx[q] = qw[q] * abs(det)
+            i00 = J[3, q] / det
+            i01 = -J[1, q] / det
+            i10 = -J[2, q] / det
+            i11 = J[0, q] / det
             for a in range(7):
-                f = phi[q, a]
-                n = nodes[e, a]
-                ua0 = u[n, 0]
-                ua1 = u[n, 1]
-                u0 += f * ua0
-                u1 += f * ua1
-                uo0 += f * uold[n, 0]
-                uo1 += f * uold[n, 1]
-                w0 += f * ugrid[n, 0]
-                w1 += f * ugrid[n, 1]
-                g00 += ua0 * G[a, 0]
-                g01 += ua0 * G[a, 1]
-                g10 += ua1 * G[a, 0]
-                g11 += ua1 * G[a, 1]
-            p = psi[0] * pe[e, 0] + psi[1] * pe[e, 1] + psi[2] * pe[e, 2]
-            c0 = u0 - w0
-            c1 = u1 - w1
-            div = g00 + g11
+                G0[a, q] = dphi0[a, q] * i00 + dphi1[a, q] * i10
+                G1[a, q] = dphi0[a, q] * i01 + dphi1[a, q] * i11
+        f[:] = 0.0
+        g[:] = 0.0
+        for a in range(7):
+            n = nodes[e, a]
+            ua0, ua1 = u[n, 0], u[n, 1]
+            uo0, uo1 = uold[n, 0], uold[n, 1]
+            wa0, wa1 = ugrid[n, 0], ugrid[n, 1]
+            for q in range(nq):
+                fa = phiT[a, q]
+                f[0, q] += fa * ua0
+                f[1, q] += fa * ua1
+                f[2, q] += fa * uo0
+                f[3, q] += fa * uo1
+                f[4, q] += fa * wa0
+                f[5, q] += fa * wa1
+                g[0, q] += ua0 * G0[a, q]
+                g[1, q] += ua0 * G1[a, q]
+                g[2, q] += ua1 * G0[a, q]
+                g[3, q] += ua1 * G1[a, q]
+        x0, x1, he = xc[e, 0], xc[e, 1], h[e]
+        p0, p1, p2 = pe[e, 0], pe[e, 1], pe[e, 2]
+        for q in range(nq):
+            ps[0, q] = 1.0
+            ps[1, q] = (X[0, q] - x0) / he
+            ps[2, q] = (X[1, q] - x1) / he
+            p = p0 + p1 * ps[1, q] + p2 * ps[2, q]
+            c0 = f[0, q] - f[4, q]
+            c1 = f[1, q] - f[5, q]
+            w = dx[q]
             # momentum residual per component, applied to φ_i and ∇φ_i
-            rm0 = rho * (inv_dt * (u0 - uo0) + c0 * g00 + c1 * g01) - force[e, q, 0]
-            rm1 = rho * (inv_dt * (u1 - uo1) + c0 * g10 + c1 * g11) - force[e, q, 1]
-            s00 = 2.0 * eta * g00 - p
-            s11 = 2.0 * eta * g11 - p
-            s01 = eta * (g01 + g10)
-            for i in range(7):
-                fi = phi[q, i] * dx
-                gi0 = G[i, 0] * dx
-                gi1 = G[i, 1] * dx
-                b[c, 2 * i] += rm0 * fi + s00 * gi0 + s01 * gi1
-                b[c, 2 * i + 1] += rm1 * fi + s01 * gi0 + s11 * gi1
-                if not jac:
-                    continue
-                wf[i, q] = fi
-                wg0[i, q] = gi0
-                wg1[i, q] = gi1
-                adv[i, q] = rho * (inv_dt * phi[q, i] + c0 * G[i, 0] + c1 * G[i, 1])
-                eg0[i, q] = eta * G[i, 0]
-                eg1[i, q] = eta * G[i, 1]
-            gu[0, q] = rho * g00
-            gu[1, q] = rho * g01
-            gu[2, q] = rho * g10
-            gu[3, q] = rho * g11
-            for m in range(3):
-                ps[m, q] = psi[m]
-                b[c, 14 + m] -= psi[m] * div * dx
+            r[0, q] = (rho * (inv_dt * (f[0, q] - f[2, q]) + c0 * g[0, q] + c1 * g[1, q]) - force[e, q, 0]) * w
+            r[1, q] = (rho * (inv_dt * (f[1, q] - f[3, q]) + c0 * g[2, q] + c1 * g[3, q]) - force[e, q, 1]) * w
+            r[2, q] = (2.0 * eta * g[0, q] - p) * w  # σ_00
+            r[3, q] = eta * (g[1, q] + g[2, q]) * w  # σ_01
+            r[4, q] = (2.0 * eta * g[3, q] - p) * w  # σ_11
+            div[q] = (g[0, q] + g[3, q]) * w
+        for i in range(7):
+            b0 = b1 = 0.0
+            for q in range(nq):
+                b0 += r[0, q] * phiT[i, q] + r[2, q] * G0[i, q] + r[3, q] * G1[i, q]
+                b1 += r[1, q] * phiT[i, q] + r[3, q] * G0[i, q] + r[4, q] * G1[i, q]
+            b[c, 2 * i] = b0
+            b[c, 2 * i + 1] = b1
+        for m in range(3):
+            s = 0.0
+            for q in range(nq):
+                s += ps[m, q] * div[q]
+            b[c, 14 + m] = -s
         if not jac:
             continue
+        for q in range(nq):
+            c0 = f[0, q] - f[4, q]
+            c1 = f[1, q] - f[5, q]
+            for i in range(7):
+                wf[i, q] = phiT[i, q] * dx[q]
+                wg0[i, q] = G0[i, q] * dx[q]
+                wg1[i, q] = G1[i, q] * dx[q]
+                adv[i, q] = rho * (inv_dt * phiT[i, q] + c0 * G0[i, q] + c1 * G1[i, q])
+            for m in range(4):
+                gu[m, q] = rho * g[m, q]
         # ∂R_ic/∂u_jd = Σ_q [ρ(φ_j/Δt + c·∇φ_j) φ_i + ρ ∂_d u_c φ_j φ_i
         #               + η ∇φ_j·∇φ_i δ_cd + η ∂_c φ_j ∂_d φ_i] dx   (d: the δ_cd part)
         for i in range(7):
             for j in range(7):
                 k00 = k01 = k10 = k11 = 0.0
                 for q in range(nq):
-                    d = wf[i, q] * adv[j, q] + wg0[i, q] * eg0[j, q] + wg1[i, q] * eg1[j, q]
+                    v00 = wg0[i, q] * G0[j, q]
+                    v01 = wg1[i, q] * G0[j, q]
+                    v10 = wg0[i, q] * G1[j, q]
+                    v11 = wg1[i, q] * G1[j, q]
+                    d = wf[i, q] * adv[j, q] + eta * (v00 + v11)
                     fij = wf[i, q] * phiT[j, q]
-                    k00 += d + gu[0, q] * fij + wg0[i, q] * eg0[j, q]
-                    k01 += gu[1, q] * fij + wg1[i, q] * eg0[j, q]
-                    k10 += gu[2, q] * fij + wg0[i, q] * eg1[j, q]
-                    k11 += d + gu[3, q] * fij + wg1[i, q] * eg1[j, q]
+                    k00 += d + gu[0, q] * fij + eta * v00
+                    k01 += gu[1, q] * fij + eta * v01
+                    k10 += gu[2, q] * fij + eta * v10
+                    k11 += d + gu[3, q] * fij + eta * v11
                 A[c, 2 * i, 2 * j] = k00
                 A[c, 2 * i, 2 * j + 1] = k01
                 A[c, 2 * i + 1, 2 * j] = k10
