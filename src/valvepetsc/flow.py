@@ -14,7 +14,8 @@ import numpy as np
 from valvepetsc import io, newton, post
 from valvepetsc.assembly import Assembler, Dirichlet
 from valvepetsc.config import ConfigError, Run
-from valvepetsc.fluid import FluidTerm, VelocityConditions, fluid_sizes, natural_terms, velocity_dofs
+from valvepetsc.fluid import (FluidTerm, VelocityConditions, fluid_sizes, natural_terms, residual_scales,
+                              velocity_dofs, velocity_scale)
 from valvepetsc.layout import Layout
 from valvepetsc.mesh import MeshError, TriMesh, read_msh
 
@@ -53,6 +54,8 @@ class FlowSimulation:
         self.naturals = naturals
         self.dirichlet = Dirichlet(self.bcs.dofs, self.bcs.values(0.0))
         self.assembler = Assembler(self.layout, [self.fluid, *naturals], self.dirichlet)
+        self.scales = residual_scales(self.mesh, run.fluid.rho, run.fluid.eta,
+                                      velocity_scale(run.bcs, run.fluid.rho))  # Newton's stopping test
         self.out = Path(run.output)
         if run.post.forces:
             try:
@@ -99,7 +102,7 @@ class FlowSimulation:
         x = np.zeros(self.layout.size)
         t0 = perf_counter()
         if cfg.time.steady:
-            res = newton.solve(self.assembler, x, cfg.petsc)
+            res = newton.solve(self.assembler, x, cfg.petsc, scales=self.scales)
             x = res.x
             results = {"newton_its": res.its, **self.quantities(x)}
             self._write(series, 0.0, x)
@@ -132,7 +135,7 @@ class FlowSimulation:
             for term in self.naturals:
                 term.t = t
             self.dirichlet.values = self.bcs.values(t)
-            res = newton.solve(self.assembler, x, cfg.petsc)
+            res = newton.solve(self.assembler, x, cfg.petsc, scales=self.scales)
             x = res.x
             u_prev, u_now = u_now, self.fluid.velocity(x).copy()
             q = self.quantities(x)

@@ -9,11 +9,14 @@ Every solver choice is a PETSc option under the solver's prefix (``-snes_*``, ``
     Schur complement, and the bubbles are recovered exactly after each solve
     (:class:`~valvepetsc.petsc.CondensedSolver`; the full system's KSP takes the prefix
     ``full_``).  With ``false`` the full Jacobian is an AIJ matrix as usual.
-``-newton_reuse_contraction`` θ (default 0)
+``-newton_reuse_contraction`` θ (default 0), ``-newton_reuse_step`` σ (default 0.1)
     Modified Newton within one solve: the factorisation of the last Jacobian is kept
-    while every field's residual that is not yet converged shrinks at least by the
-    factor θ per iteration and the semismooth branches (the contact active set) stay
-    those of that Jacobian; otherwise a new Jacobian is assembled and factorised.  θ = 0
+    while (1) every field's residual that is not yet converged shrinks at least by the
+    factor θ per iteration, (2) the last step changed the fields the Jacobian depends on
+    (:data:`STATE_FIELDS`: the fluid velocity through convection, the solid velocity
+    through the configuration xⁿ⁺¹; pressures and multipliers enter linearly) by at most
+    σ relative, and (3) the semismooth branches (the contact active set) are those of
+    that Jacobian; otherwise a new Jacobian is assembled and factorised.  θ = 0
     refactorises every iteration (plain Newton).  A kept factorisation costs no
     Jacobian: the residual is then evaluated alone.
 ``-newton_scale_<field>`` (one per field of :data:`~valvepetsc.layout.FIELDS`)
@@ -42,6 +45,8 @@ from valvepetsc import petsc as vp
 from valvepetsc.layout import FIELDS
 
 Reason = PETSc.SNES.ConvergedReason
+#: the fields whose change moves the Jacobian (the factorisation-reuse safeguard)
+STATE_FIELDS = ("uf", "us")
 
 
 class NewtonFailure(RuntimeError):
@@ -66,14 +71,16 @@ class _FieldTest:
 
     def __init__(self, layout, scales: Mapping[str, float], opts: PETSc.Options, prefix: str):
         self.comm = layout.comm
-        self.ranges, self.scale = [], []
+        self.ranges, self.scale, self.state = [], [], []
         for f in FIELDS:
             s = layout.field_slice(f)
             if s.stop > s.start:
                 lo, hi = max(s.start, layout.r0), min(s.stop, layout.r1)
                 self.ranges.append((lo - layout.r0, max(lo, hi) - layout.r0))
                 self.scale.append(opts.getReal(f"{prefix}newton_scale_{f}", float(scales.get(f, 1.0))))
+                self.state.append(f in STATE_FIELDS)
         self.scale = np.array(self.scale)
+        self.step = np.inf  # relative change of the state fields in the last step
         self.divtol = opts.getReal(prefix + "snes_divergence_tolerance", 1e4)  # PETSc's default
         self.norms: list[np.ndarray] = []
         self.converged = np.zeros(len(self.scale), dtype=bool)
@@ -84,10 +91,14 @@ class _FieldTest:
 
     def __call__(self, snes, its, norms):
         xnorm, ynorm, fnorm = norms
-        F = snes.getFunction()[0].getArray(readonly=True)
-        nf = self.field_norms(F)
+        nf = self.field_norms(snes.getFunction()[0].getArray(readonly=True))
         if its == 0:
             self.norms.clear()
+            self.step = np.inf
+        else:
+            dx = self.field_norms(snes.getSolutionUpdate().getArray(readonly=True))[self.state]
+            x = self.field_norms(snes.getSolution().getArray(readonly=True))[self.state]
+            self.step = float(np.max(dx / np.maximum(x, 1e-300), initial=0.0))
         self.norms.append(nf)
         if not np.all(np.isfinite(nf)):
             return Reason.DIVERGED_FNORM_NAN
@@ -120,11 +131,12 @@ class _FieldTest:
 class _Context:
     """SNES callbacks: ``residual(snes, X, F)`` and ``jacobian(snes, X, J, P)``."""
 
-    def __init__(self, assembler, system, X, set_jacobian, test: _FieldTest, theta: float):
+    def __init__(self, assembler, system, X, set_jacobian, test: _FieldTest, theta: float,
+                 sigma: float):
         self.assembler, self.system = assembler, system
         self.set_jacobian = set_jacobian
         self.gather = vp.Gather(X)
-        self.test, self.theta = test, theta
+        self.test, self.theta, self.sigma = test, theta, sigma
         self.x_cached = self.jac = None
         self.x_factor = self.switches = None
         self.timings = {"assemble": 0.0, "n_assemble": 0, "n_jacobian": 0}
@@ -153,7 +165,7 @@ class _Context:
         """The safeguard of modified Newton: keep the factorisation while it contracts."""
         if self.theta <= 0 or self.x_factor is None:
             return False
-        if self.test.contraction() > self.theta:
+        if self.test.contraction() > self.theta or self.test.step > self.sigma:
             return False
         return np.array_equal(self.assembler.switches(x), self.switches)
 
@@ -185,6 +197,7 @@ def solve(assembler, x0: np.ndarray, options: Mapping[str, object] | None = None
     with vp.options(prefix, vp.DEFAULTS, options or {}) as opts:
         system = assembler.system(opts.getBool(prefix + "newton_condense", True))
         theta = opts.getReal(prefix + "newton_reuse_contraction", 0.0)
+        sigma = opts.getReal(prefix + "newton_reuse_step", 0.1)
         test = _FieldTest(layout, scales or {}, opts, prefix)
         snes = PETSc.SNES().create(comm=comm)
         snes.setOptionsPrefix(prefix)
@@ -201,7 +214,7 @@ def solve(assembler, x0: np.ndarray, options: Mapping[str, object] | None = None
         else:
             solver = vp.CSRMatrix(system.pattern, comm)
             J, set_jacobian = solver.mat, lambda jac: solver.set(jac.data)
-        ctx = _Context(assembler, system, X, set_jacobian, test, theta)
+        ctx = _Context(assembler, system, X, set_jacobian, test, theta, sigma)
         snes.setFunction(ctx.residual, F)
         snes.setJacobian(ctx.jacobian, J)
         history = []
