@@ -62,8 +62,9 @@ class NewtonFailure(RuntimeError):
 class NewtonResult:
     x: np.ndarray
     its: int
-    history: np.ndarray
-    timings: dict
+    history: np.ndarray  # ‖F‖ per iteration
+    timings: dict  # assemble (s), n_assemble (evaluations), n_jacobian (Jacobians factorised), total, linear
+    fields: dict  # field → ‖F_f‖ at the end (the per-field stopping test)
 
 
 class _FieldTest:
@@ -71,10 +72,11 @@ class _FieldTest:
 
     def __init__(self, layout, scales: Mapping[str, float], opts: PETSc.Options, prefix: str):
         self.comm = layout.comm
-        self.ranges, self.scale, self.state = [], [], []
+        self.ranges, self.scale, self.state, self.names = [], [], [], []
         for f in FIELDS:
             s = layout.field_slice(f)
             if s.stop > s.start:
+                self.names.append(f)
                 lo, hi = max(s.start, layout.r0), min(s.stop, layout.r1)
                 self.ranges.append((lo - layout.r0, max(lo, hi) - layout.r0))
                 self.scale.append(opts.getReal(f"{prefix}newton_scale_{f}", float(scales.get(f, 1.0))))
@@ -146,7 +148,6 @@ class _Context:
         vp.EVENTS["assemble"].begin()
         if jacobian:
             f, self.jac = self.assembler.evaluate(x, self.system)
-            self.timings["n_jacobian"] += 1
         else:
             f, self.jac = self.assembler.residual(x), None
         vp.EVENTS["assemble"].end()
@@ -176,6 +177,7 @@ class _Context:
         if self.jac is None or not np.array_equal(x, self.x_cached):
             self._evaluate(x, True)
         self.set_jacobian(self.jac)
+        self.timings["n_jacobian"] += 1
         self.x_factor = x
         if self.theta > 0:
             self.switches = self.assembler.switches(x)
@@ -229,6 +231,7 @@ def solve(assembler, x0: np.ndarray, options: Mapping[str, object] | None = None
         t_solve = perf_counter() - t0
     reason, its = snes.getConvergedReason(), snes.getIterationNumber()
     x = ctx.gather(X)
+    fields = dict(zip(test.names, map(float, test.field_norms(F.getArray(readonly=True)))))
     timings = dict(ctx.timings, total=t_solve, linear=t_solve - ctx.timings["assemble"])
     snes.destroy()
     if system.n_condensed:
@@ -239,4 +242,4 @@ def solve(assembler, x0: np.ndarray, options: Mapping[str, object] | None = None
     F.destroy()
     if reason < 0:
         raise NewtonFailure(reason, its)
-    return NewtonResult(x, its, np.array(history), timings)
+    return NewtonResult(x, its, np.array(history), timings, fields)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from valvepetsc.assembly import build_pattern, scatter
+from valvepetsc.assembly import build_pattern, condense, condensed_rhs, recover_local, scatter
 
 
 def dense_sum(n, dofs_list, arrays):
@@ -47,3 +47,39 @@ def test_pattern_scatter_matches_dense(r0, r1):
     # exactly the entries that elements touch, plus the diagonal
     touched = (A[r0:r1] != 0) | (np.arange(n)[None, :] == np.arange(r0, r1)[:, None])
     assert (p.indptr[-1]) == touched.sum()
+
+
+def test_condensation_solves_the_full_system():
+    """Eliminating element-interior dofs and recovering them reproduces J⁻¹ r exactly."""
+    rng = np.random.default_rng(5)
+    nd, local, k, n_shared = 6, np.array([4, 5]), 7, 12
+    # k elements share dofs 0 … n_shared−1 (4 each) and own two interior dofs each
+    shared = np.array([rng.choice(n_shared, 4, replace=False) for _ in range(k)])
+    dofs = np.column_stack([shared, n_shared + 2 * np.arange(k)[:, None] + np.arange(2)])
+    n = n_shared + 2 * k
+    A = rng.standard_normal((k, nd, nd)) + 4 * np.eye(nd)
+    J = np.zeros((n, n))
+    for d, a in zip(dofs, A):
+        J[np.ix_(d, d)] += a
+    fixed_dof = 3  # a Dirichlet row: identity in J
+    J[fixed_dof] = 0.0
+    J[fixed_dof, fixed_dof] = 1.0
+    r = rng.standard_normal(n)
+    y_full = np.linalg.solve(J, r)
+    fixed = dofs == fixed_dof
+    Minv, Alo, Aol = np.empty((k, 2, 2)), np.empty((k, 2, nd)), np.empty((k, nd, 2))
+    S_el = A.copy()
+    condense(S_el, np.arange(k), local, fixed, Minv, Alo, Aol)
+    keep = np.arange(n_shared)
+    S = np.zeros((n_shared, n_shared))
+    for d, a in zip(dofs, S_el):
+        S[np.ix_(d[:4], d[:4])] += a[:4, :4]
+    S[fixed_dof] = 0.0
+    S[fixed_dof, fixed_dof] = 1.0
+    rhs = r[keep].copy()
+    rows = np.where(dofs < n_shared, dofs, -1)  # rows of the condensed system (all owned)
+    condensed_rhs(r, dofs, local, Minv, Aol, rows, rhs)
+    y = np.zeros(n)
+    y[keep] = np.linalg.solve(S, rhs)
+    recover_local(r, y, dofs, local, Minv, Alo, dofs, y)
+    assert np.allclose(y, y_full, rtol=1e-12, atol=1e-12)

@@ -1,0 +1,98 @@
+"""Newton (valvepetsc.newton): static condensation changes nothing but the linear solver,
+the residual-only evaluation equals the full one, the per-field stopping test holds every
+field to its own scale."""
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from valvepetsc import newton
+from valvepetsc.assembly import Assembler, Dirichlet
+from valvepetsc.fluid import FluidTerm, fluid_sizes, velocity_dofs
+from valvepetsc.layout import Layout
+from valvepetsc.mesh import rectangle
+
+
+class Stiff:
+    """A stiff "solid" beside the fluid: residual G (x − 1) on two dofs of field ``us``."""
+
+    def __init__(self, layout, G):
+        self.dofs = layout.offset["us"] + np.arange(2)[None, :]
+        self.G = G
+
+    def element_arrays(self, x, cells, jacobian=True):
+        return self.G * np.eye(2)[None], self.G * (x[self.dofs] - 1.0)
+
+
+def cavity(n=6, stiff=None):
+    """A lid-driven cavity (Re ≈ 10, curved cells): a small nonlinear fluid problem,
+    with a decoupled stiff block (:class:`Stiff`) if ``stiff`` gives its modulus."""
+    m = rectangle(n, n)
+    m = m.replace(midpoints=m.midpoints + 0.01 * np.sin(5 * m.midpoints))
+    layout = Layout({**fluid_sizes(m), "us": 2 if stiff else 0}, MPI.COMM_SELF)
+    term = FluidTerm(m, layout, rho=1.0, eta=0.1)
+    walls = np.unique(np.concatenate([m.boundary_nodes(b) for b in ("left", "right", "bottom")]))
+    lid = np.setdiff1d(m.boundary_nodes("top"), walls)
+    dofs = np.concatenate([velocity_dofs(layout, walls, 0), velocity_dofs(layout, walls, 1),
+                           velocity_dofs(layout, lid, 0), velocity_dofs(layout, lid, 1),
+                           [layout.offset["pf"]]])
+    vals = np.concatenate([np.zeros(2 * len(walls)), np.ones(len(lid)), np.zeros(len(lid) + 1)])
+    terms = [term, Stiff(layout, stiff)] if stiff else [term]
+    return Assembler(layout, terms, Dirichlet(dofs, vals)), term
+
+
+def test_condensation_is_exact_newton():
+    asm, term = cavity()
+    full = newton.solve(asm, np.zeros(asm.layout.size), {"newton_condense": False})
+    cond = newton.solve(asm, np.zeros(asm.layout.size))
+    assert asm.system(True).n_condensed == 2 * term.mesh.nt  # every bubble
+    assert cond.its == full.its
+    assert np.allclose(cond.history, full.history, rtol=1e-8, atol=1e-14)
+    assert np.max(np.abs(cond.x - full.x)) <= 1e-12 * np.max(np.abs(full.x))
+
+
+def test_residual_alone_equals_the_full_evaluation():
+    asm, _ = cavity()
+    x = np.random.default_rng(0).standard_normal(asm.layout.size)
+    for condense in (True, False):
+        F, _ = asm.evaluate(x, asm.system(condense))
+        assert np.array_equal(asm.residual(x), F)
+
+
+def test_field_scales_set_each_field_tolerance():
+    """A field stops at ``snes_atol`` × its own scale, whatever the others do."""
+    asm, _ = cavity()
+    x0 = np.zeros(asm.layout.size)
+    tight = newton.solve(asm, x0, {"snes_rtol": 0, "snes_atol": 1e-10})
+    loose = newton.solve(asm, x0, {"snes_rtol": 0, "snes_atol": 1e-10}, scales={"uf": 1e6})
+    assert max(tight.fields.values()) <= 1e-10
+    assert 1e-10 < loose.fields["uf"] <= 1e-4 and loose.fields["pf"] <= 1e-10
+    assert loose.its < tight.its
+    over = newton.solve(asm, x0, {"snes_rtol": 0, "snes_atol": 1e-10, "newton_scale_uf": 1.0},
+                        scales={"uf": 1e6})  # the option overrides the scale
+    assert over.its == tight.its
+
+
+@pytest.mark.parametrize("theta", [0.2])
+def test_kept_factorisation_reaches_the_same_solution(theta):
+    asm, _ = cavity()
+    x0 = np.zeros(asm.layout.size)
+    plain = newton.solve(asm, x0, {"snes_rtol": 0, "snes_atol": 1e-12})
+    lagged = newton.solve(asm, x0, {"snes_rtol": 0, "snes_atol": 1e-12, "newton_reuse_contraction": theta,
+                                    "newton_reuse_step": 1.0})
+    assert lagged.timings["n_jacobian"] < plain.timings["n_jacobian"]
+    assert lagged.its > plain.its
+    assert np.max(np.abs(lagged.x - plain.x)) <= 1e-10 * np.max(np.abs(plain.x))
+
+
+def test_stiff_field_does_not_leave_the_fluid_loose():
+    """Issue 9: one absolute tolerance on the whole residual, sized for a stiff block
+    (1e-12 G), stops while the fluid rows are still far from converged; the per-field
+    test holds them to their own tolerance."""
+    G = 1e9
+    asm, _ = cavity(stiff=G)
+    x0 = np.zeros(asm.layout.size)
+    whole = newton.solve(asm, x0, {"snes_convergence_test": "default", "snes_rtol": 0, "snes_atol": 1e-12 * G})
+    per_field = newton.solve(asm, x0, {"snes_rtol": 0, "snes_atol": 1e-10}, scales={"us": G})
+    assert whole.fields["uf"] > 1e-6
+    assert per_field.fields["uf"] <= 1e-10 and per_field.fields["us"] <= 1e-10 * G
