@@ -31,7 +31,7 @@ import numpy as np
 from numba import njit
 
 
-_NO_DATA, _NO_SLOTS, _NO_A = np.zeros(0), np.zeros((0, 0, 0), np.int64), np.zeros((0, 0, 0))  # residual only
+_NO_DATA, _NO_SLOTS, _NO_A = np.zeros(0), np.zeros((0, 0, 0), np.int32), np.zeros((0, 0, 0))  # residual only
 
 
 class Term(Protocol):
@@ -166,7 +166,7 @@ def _slots(rows, cols, fill, where):
     unused), walking the buckets in the order :func:`_fill_entries` filled them."""
     k, nd = rows.shape
     nc = cols.shape[1]
-    slots = np.full((k, nd, nc), -1, dtype=np.int64)
+    slots = np.full((k, nd, nc), -1, dtype=np.int32)
     for e in range(k):
         for i in range(nd):
             r = rows[e, i]
@@ -361,6 +361,12 @@ class Dirichlet:
         return Dirichlet(np.zeros(0, np.int64), np.zeros(0))
 
 
+def _same(a: tuple, b: tuple) -> bool:
+    return len(a) == len(b) and all(
+        np.array_equal(u, v) if isinstance(u, np.ndarray) or isinstance(v, np.ndarray) else u == v
+        for u, v in zip(a, b))
+
+
 def split_rows(n: int, rank: int, size: int) -> tuple[int, int]:
     """PETSc's default contiguous ownership ``[r0, r1)`` of ``n`` rows on ``rank``."""
     counts = [n // size + (r < n % size) for r in range(size)]
@@ -379,9 +385,11 @@ class System:
     numbering; ``frows`` (per term, for the pattern's cells) the owned layout rows of
     each dof, for the residual.  Condensed elements: ``term`` (index), ``which``
     (positions in that term's pattern cells), ``cdofs`` (k, nd) their layout dofs,
-    ``crows`` / ``cfrows`` their owned system / layout rows.
+    ``crows`` / ``cfrows`` their owned system / layout rows.  ``structure`` is what it was
+    built from (:meth:`Assembler.structure`).
     """
 
+    structure: tuple
     keep: np.ndarray
     index: np.ndarray
     r0: int
@@ -454,11 +462,22 @@ class Assembler:
         return F
 
     # -- Jacobian ------------------------------------------------------------------------
-    def system(self, condense: bool = True) -> System:
+    def structure(self, condense: bool) -> tuple:
+        """What the Newton matrix's numbering and pattern depend on: the layout, the
+        terms' dofs, the Dirichlet dofs and the condensation."""
+        return (bool(condense), self.layout.size, self.layout.comm.size,
+                np.asarray(self.dirichlet.dofs), *self._dofs)
+
+    def system(self, condense: bool = True, like: System | None = None) -> System:
         """The numbering and pattern of the Newton matrix, with or without static
-        condensation of the terms' ``local`` dofs (built once, then cached)."""
+        condensation of the terms' ``local`` dofs (built once, then cached).  ``like``, a
+        system of another assembler, is taken over when it has the same structure (the
+        same mesh topology and conditions: its pattern is this one's)."""
         if condense not in self._systems:
-            self._systems[condense] = self._build_system(condense)
+            if like is not None and _same(like.structure, self.structure(condense)):
+                self._systems[condense] = like
+            else:
+                self._systems[condense] = self._build_system(condense)
         return self._systems[condense]
 
     def _condensable(self):
@@ -500,8 +519,8 @@ class Assembler:
             cdofs = crows = cfrows = np.zeros((0, 1), np.int64)
         bc = index[self.dirichlet.dofs]
         bc_rows = bc[(bc >= q0) & (bc < q1)] - q0
-        return System(keep, index, q0, q1, pattern, frows, ti, local, which, cdofs, crows,
-                      cfrows, bc_rows)
+        return System(self.structure(condense), keep, index, q0, q1, pattern, frows, ti, local,
+                      which, cdofs, crows, cfrows, bc_rows)
 
     def evaluate(self, x: np.ndarray, system: System) -> tuple[np.ndarray, Jacobian]:
         """Owned residual F(x) and the (condensed) Jacobian at the full state ``x``."""

@@ -183,13 +183,40 @@ class _Context:
             self.switches = self.assembler.switches(x)
 
 
+class Reuse:
+    """The condensed system and its analysed factorisation, kept between solves: a solve
+    whose assembler has the same structure (the same mesh topology and conditions, e.g.
+    the next time step when the cut did not change) takes them over and skips the
+    pattern and MUMPS's analysis (``MatLUFactorSym``).  Collective."""
+
+    def __init__(self):
+        self.system = None
+        self.solver = None
+
+    def solver_for(self, system, layout, prefix: str):
+        """The :class:`~valvepetsc.petsc.CondensedSolver` of ``system``: the kept one, or a
+        new one that replaces it."""
+        if self.system is not system:
+            self.close()
+            self.system, self.solver = system, vp.CondensedSolver(system, layout, prefix)
+        return self.solver
+
+    def close(self) -> None:
+        """Free the kept solver (before PETSc finalises)."""
+        if self.solver is not None:
+            self.solver.close()
+        self.system = self.solver = None
+
+
 def solve(assembler, x0: np.ndarray, options: Mapping[str, object] | None = None,
-          prefix: str = "", scales: Mapping[str, float] | None = None) -> NewtonResult:
+          prefix: str = "", scales: Mapping[str, float] | None = None,
+          reuse: Reuse | None = None) -> NewtonResult:
     """Solve F(x) = 0 from the full initial state ``x0``; raise :class:`NewtonFailure`.
 
     Collective.  ``options`` (e.g. a run file's ``[petsc]`` table) override
     :data:`valvepetsc.petsc.DEFAULTS`; the command line overrides both.  ``scales`` are
-    the residual scales s_f of the fields (module docstring).
+    the residual scales s_f of the fields (module docstring); ``reuse`` keeps the
+    condensed system and its factorisation for the next solve (:class:`Reuse`).
     """
     layout = assembler.layout
     comm = layout.comm
@@ -197,7 +224,8 @@ def solve(assembler, x0: np.ndarray, options: Mapping[str, object] | None = None
     F = X.duplicate()
     X.setArray(x0[layout.r0:layout.r1])
     with vp.options(prefix, vp.DEFAULTS, options or {}) as opts:
-        system = assembler.system(opts.getBool(prefix + "newton_condense", True))
+        condense = opts.getBool(prefix + "newton_condense", True)
+        system = assembler.system(condense, like=reuse.system if reuse is not None else None)
         theta = opts.getReal(prefix + "newton_reuse_contraction", 0.0)
         sigma = opts.getReal(prefix + "newton_reuse_step", 0.1)
         test = _FieldTest(layout, scales or {}, opts, prefix)
@@ -205,7 +233,7 @@ def solve(assembler, x0: np.ndarray, options: Mapping[str, object] | None = None
         snes.setOptionsPrefix(prefix)
         ksp = snes.getKSP()
         if system.n_condensed:
-            solver = vp.CondensedSolver(system, layout, prefix)
+            solver = (reuse or Reuse()).solver_for(system, layout, prefix)
             J, set_jacobian = solver.op, solver.set
             ksp.setOptionsPrefix(prefix + "full_")
             ksp.setType(PETSc.KSP.Type.PREONLY)
@@ -235,11 +263,14 @@ def solve(assembler, x0: np.ndarray, options: Mapping[str, object] | None = None
     timings = dict(ctx.timings, total=t_solve, linear=t_solve - ctx.timings["assemble"])
     snes.destroy()
     if system.n_condensed:
-        solver.close()
+        if reuse is None:
+            solver.close()
     else:
         solver.mat.destroy()
     X.destroy()
     F.destroy()
+    ctx.gather.destroy()
+    PETSc.garbage_cleanup(comm)  # what petsc4py defers (the Python-owned PETSc objects of this solve)
     if reason < 0:
         raise NewtonFailure(reason, its)
     return NewtonResult(x, its, np.array(history), timings, fields)

@@ -172,7 +172,8 @@ class CondensedSolver:
 
     def close(self) -> None:
         """Destroy the PETSc objects (after the SNES that used them)."""
-        for obj in (self.ksp, self.op, self.matrix.mat, self.rhs, self.sol):
+        for obj in (self.ksp, self.op, self.matrix.mat, self.rhs, self.sol, self._gather_y,
+                    *([self._gather_r] if self._gather_r is not None else [])):
             obj.destroy()
 
 
@@ -196,3 +197,7 @@ class Gather:
         self._scatter.scatter(vec, self._full, addv=PETSc.InsertMode.INSERT_VALUES,
                               mode=PETSc.ScatterMode.FORWARD)
         return self._full.getArray(readonly=True).copy()
+
+    def destroy(self) -> None:
+        self._scatter.destroy()
+        self._full.destroy()

@@ -152,6 +152,7 @@ class FSISimulation:
         self.scales = {**residual_scales(self.base, run.fluid.rho, run.fluid.eta, U),
                        **solid_scales(self.solid, run.solid.G),
                        "lf": U * float(np.linalg.norm(np.ptp(self.solid.X, axis=0)))}
+        self.reuse = newton.Reuse()  # while the cut keeps its topology, so does the pattern
         PETSc.Log.begin()
         if run.checkpoint.restart:
             self.state = self._read_checkpoint(run.checkpoint.restart)
@@ -236,7 +237,7 @@ class FSISimulation:
         ev0 = {k: _event_time(v) for k, v in LU_EVENTS.items()}
         t0 = perf_counter()
         layout, fluid, solid, contact, coupling, chord, asm, x0 = self._system(am, st, dt, t)
-        res = newton.solve(asm, x0, {**NEWTON, **self.cfg.petsc}, scales=self.scales)
+        res = newton.solve(asm, x0, {**NEWTON, **self.cfg.petsc}, scales=self.scales, reuse=self.reuse)
         x = res.x
         us = x[layout.field_slice("us")].copy()
         nn2 = 2 * self.solid.nn
@@ -412,6 +413,7 @@ class FSISimulation:
                     if attempt == MAX_HALVINGS:
                         self._write_checkpoint()
                         hist.close()
+                        self.reuse.close()
                         raise StepFailure(f"step {self.state.step + 1} (t = {self.state.t + dt:.6g}) failed "
                                           f"with Δt = {dt:.3g}: {e}; stopped, last good state "
                                           f"(t = {self.state.t:.6g}) in {self.out / 'checkpoint.h5'}") from None
@@ -435,6 +437,7 @@ class FSISimulation:
                       f"dp={q['dp']:.2f} Pa tri {q['triangles']} cpl {q['coupling_edges']} "
                       f"{q['t_step']:.2f} s")
         hist.close()
+        self.reuse.close()
         if rows:
             summ = summary(rows, perf_counter() - wall)
             if rank == 0:

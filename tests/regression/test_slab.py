@@ -98,6 +98,19 @@ def test_restart_reproduces_uninterrupted_run(tmp):
     assert np.max(np.abs(a - b)) <= 1e-10 * np.max(np.abs(a))
 
 
+def test_serial_reruns_are_identical(tmp):
+    """The same run twice gives the same history and state, bit for bit (issue 9)."""
+    hist, states = [], []
+    for k in range(2):
+        run = slab_run(Path(tmp) / f"same{k}")
+        sim = FSISimulation(replace(run, time=time(run, 0.004)), MPI.COMM_SELF, verbose=False)
+        rows = sim.run()
+        hist.append([{c: v for c, v in r.items() if not c.startswith("t_")} for r in rows])
+        states.append(_state(sim))
+    assert hist[0] == hist[1]
+    assert np.array_equal(states[0], states[1])
+
+
 def test_newton_failure_stops_cleanly(tmp):
     run = slab_run(Path(tmp) / "f")
     run = replace(run, time=time(run, 0.002), petsc={"snes_max_it": 1, "snes_atol": 1e-30})
