@@ -31,7 +31,8 @@ import numpy as np
 from numba import njit
 
 
-_NO_DATA, _NO_SLOTS, _NO_A = np.zeros(0), np.zeros((0, 0, 0), np.int32), np.zeros((0, 0, 0))  # residual only
+# what an evaluation of the residual alone (or of the matrix alone) passes to scatter
+_NO_DATA, _NO_SLOTS, _NO_A, _NO_B = np.zeros(0), np.zeros((0, 0, 0), np.int32), np.zeros((0, 0, 0)), np.zeros((0, 0))
 
 
 class Term(Protocol):
@@ -183,30 +184,19 @@ def _slots(rows, cols, fill, where):
 
 @njit(cache=True)
 def scatter(data, F, rows, slots, A, b):
-    """Add element residuals into the owned residual ``F`` and, unless ``A`` is empty,
-    element matrices into CSR ``data``."""
+    """Add element residuals ``b`` into the owned residual ``F`` and element matrices
+    ``A`` into CSR ``data``; an empty ``A`` or ``b`` is skipped."""
     k, nd = rows.shape
     jac = A.shape[0] == k
+    res = b.shape[0] == k
     for e in range(k):
         for i in range(nd):
             r = rows[e, i]
             if r < 0:
                 continue
-            F[r] += b[e, i]
+            if res:
+                F[r] += b[e, i]
             if not jac:
-                continue
-            for j in range(nd):
-                s = slots[e, i, j]
-                if s >= 0:
-                    data[s] += A[e, i, j]
-
-
-@njit(cache=True)
-def _scatter_matrix(data, rows, slots, A):
-    k, nd = rows.shape
-    for e in range(k):
-        for i in range(nd):
-            if rows[e, i] < 0:
                 continue
             for j in range(nd):
                 s = slots[e, i, j]
@@ -541,7 +531,7 @@ class Assembler:
             if ti == system.term and k:
                 d = self._dofs[ti][cells]
                 condense(A, system.which, system.local, fixed[np.maximum(d, 0)] & (d >= 0), Minv, Alo, Aol)
-            _scatter_matrix(data, rows, slots, A)
+            scatter(data, _NO_DATA, rows, slots, A, _NO_B)
         self._dirichlet_rows(F, x)
         _replace_rows(data, p.indptr, p.diag, system.bc_rows)
         return F, Jacobian(data, Minv, Alo, Aol)

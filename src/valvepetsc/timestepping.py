@@ -222,6 +222,9 @@ class FSISimulation:
         dofs = np.concatenate([vbc.dofs, sdofs, disabled])
         vals = np.concatenate([vbc.values(t), np.zeros(len(sdofs) + len(disabled))])
         assembler = Assembler(layout, terms, Dirichlet(dofs, vals))
+        # Newton's start: the last values extrapolated with their rates; λ^fsi (on this
+        # step's γ^f) and the fluid pressure start from zero: they enter the equations
+        # linearly with constant Jacobian columns, so no start changes Newton's iterates
         x0 = np.zeros(layout.size)
         x0[layout.field_slice("uf")] = _extrapolate(st.u, st.du, dt).ravel()
         x0[layout.field_slice("us")] = _extrapolate(st.us, st.dus, dt)
