@@ -11,11 +11,13 @@ rows, with d = P − A at tⁿ⁺¹ and g = (|d|² − ℓ²)/(2ℓ):
 
     tip rows   + 2 μ d                       (rod force on the leaflet)
     A row      − 2 μ d_x + λ_A                (rod force, stop force pushing A back)
-    μ row        g = 0                        (the pivot stays attached)
+    μ row        c g = 0                      (the pivot stays attached)
     λ_A row      λ_A − max(0, λ_A − c δ_A),  δ_A = a_stop − a   (Eq. 15's switch)
 
 When A slides freely its row gives μ = 0: the rod carries force only once A rests on
-the stop, so it pulls like a chorda and never pushes.
+the stop, so it pulls like a chorda and never pushes.  The μ row carries the factor c
+of the stop row, so both are forces per length like the contact rows (Newton's
+per-field test holds the ``lc`` rows to one scale, :mod:`valvepetsc.newton`).
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ def chord(A, b, P, a, yA, ell, a_stop, mu, lam, c, dt):
     b[0, 0] = 2.0 * mu * dx
     b[0, 1] = 2.0 * mu * dy
     b[0, 2] = -2.0 * mu * dx + lam
-    b[0, 3] = (dx * dx + dy * dy - ell * ell) / (2.0 * ell)
+    b[0, 3] = c * (dx * dx + dy * dy - ell * ell) / (2.0 * ell)
     A[0, 0, 0] = 2.0 * mu * dt
     A[0, 1, 1] = 2.0 * mu * dt
     A[0, 0, 2] = -2.0 * mu * dt
@@ -45,9 +47,9 @@ def chord(A, b, P, a, yA, ell, a_stop, mu, lam, c, dt):
     A[0, 1, 3] = 2.0 * dy
     A[0, 2, 3] = -2.0 * dx
     A[0, 2, 4] = 1.0
-    A[0, 3, 0] = dx * dt / ell
-    A[0, 3, 1] = dy * dt / ell
-    A[0, 3, 2] = -dx * dt / ell
+    A[0, 3, 0] = c * dx * dt / ell
+    A[0, 3, 1] = c * dy * dt / ell
+    A[0, 3, 2] = -c * dx * dt / ell
     delta = a_stop - a
     if lam - c * delta >= 0.0:  # A on the stop: δ_A = 0
         b[0, 4] = c * delta
@@ -66,7 +68,7 @@ class ChordTerm:
     tip : solid node number of the pivot P; ``xn`` (nn, 2) the solid at tⁿ.
     a_n, y_A : A's position at tⁿ on the wall line y = y_A.
     ell : rod length; ``a_stop`` the stop (A may not pass it in +x).
-    c : scaling of the stop's complementarity row (force per length).
+    c : scaling of the stop's complementarity row and of the rod row (force per length²).
     """
 
     def __init__(self, layout, tip: int, xn: np.ndarray, a_n: float, y_A: float, ell: float,
