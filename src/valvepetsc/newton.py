@@ -72,7 +72,7 @@ class _FieldTest:
 
     def __init__(self, layout, scales: Mapping[str, float], opts: PETSc.Options, prefix: str):
         self.comm = layout.comm
-        self.ranges, self.scale, self.state, self.names = [], [], [], []
+        self.ranges, self.scale, self.names = [], [], []
         for f in FIELDS:
             s = layout.field_slice(f)
             if s.stop > s.start:
@@ -80,9 +80,7 @@ class _FieldTest:
                 lo, hi = max(s.start, layout.r0), min(s.stop, layout.r1)
                 self.ranges.append((lo - layout.r0, max(lo, hi) - layout.r0))
                 self.scale.append(opts.getReal(f"{prefix}newton_scale_{f}", float(scales.get(f, 1.0))))
-                self.state.append(f in STATE_FIELDS)
         self.scale = np.array(self.scale)
-        self.step = np.inf  # relative change of the state fields in the last step
         self.divtol = opts.getReal(prefix + "snes_divergence_tolerance", 1e4)  # PETSc's default
         self.norms: list[np.ndarray] = []
         self.converged = np.zeros(len(self.scale), dtype=bool)
@@ -96,11 +94,6 @@ class _FieldTest:
         nf = self.field_norms(snes.getFunction()[0].getArray(readonly=True))
         if its == 0:
             self.norms.clear()
-            self.step = np.inf
-        else:
-            dx = self.field_norms(snes.getSolutionUpdate().getArray(readonly=True))[self.state]
-            x = self.field_norms(snes.getSolution().getArray(readonly=True))[self.state]
-            self.step = float(np.max(dx / np.maximum(x, 1e-300), initial=0.0))
         self.norms.append(nf)
         if not np.all(np.isfinite(nf)):
             return Reason.DIVERGED_FNORM_NAN
@@ -131,7 +124,9 @@ class _FieldTest:
 
 
 class _Context:
-    """SNES callbacks: ``residual(snes, X, F)`` and ``jacobian(snes, X, J, P)``."""
+    """SNES callbacks: ``residual(snes, X, F)``, ``jacobian(snes, X, J, P)`` and the
+    convergence test ``converged`` (the :class:`_FieldTest`, plus what the safeguard of
+    modified Newton watches)."""
 
     def __init__(self, assembler, system, X, set_jacobian, test: _FieldTest, theta: float,
                  sigma: float):
@@ -139,9 +134,29 @@ class _Context:
         self.set_jacobian = set_jacobian
         self.gather = vp.Gather(X)
         self.test, self.theta, self.sigma = test, theta, sigma
+        self.state = [assembler.layout.field_slice(f) for f in STATE_FIELDS]
         self.x_cached = self.jac = None
         self.x_factor = self.switches = None
+        self.x_iterate = None  # the last iterate
+        self.step = self.trial_step = np.inf  # relative change of the state fields
         self.timings = {"assemble": 0.0, "n_assemble": 0, "n_jacobian": 0}
+
+    def _relative_step(self, x: np.ndarray) -> float:
+        """max over the state fields of ‖x_f − x_f(last iterate)‖ / ‖x_f‖."""
+        if self.x_iterate is None:
+            return np.inf
+        out = 0.0
+        for s in self.state:
+            d, v = np.linalg.norm(x[s] - self.x_iterate[s]), np.linalg.norm(x[s])
+            if d > 0:
+                out = max(out, d / v if v > 0 else np.inf)
+        return out
+
+    def converged(self, snes, its, norms):
+        reason = self.test(snes, its, norms)
+        self.step = self.trial_step if its else np.inf
+        self.x_iterate = self.x_cached
+        return reason
 
     def _evaluate(self, x: np.ndarray, jacobian: bool) -> np.ndarray:
         t0 = perf_counter()
@@ -158,15 +173,17 @@ class _Context:
 
     def residual(self, snes, X, F):
         x = self.gather(X)
-        # plain Newton needs the Jacobian wherever it needs the residual; the first
-        # evaluation of a solve always does
-        F.setArray(self._evaluate(x, self.theta <= 0 or self.x_factor is None))
+        self.trial_step = self._relative_step(x)
+        # the Jacobian comes with the residual where the next iteration will need it: in
+        # plain Newton, at the first evaluation, after a step too long to keep the
+        # factorisation
+        F.setArray(self._evaluate(x, self.theta <= 0 or self.x_factor is None or self.trial_step > self.sigma))
 
     def _keep(self, x: np.ndarray) -> bool:
         """The safeguard of modified Newton: keep the factorisation while it contracts."""
         if self.theta <= 0 or self.x_factor is None:
             return False
-        if self.test.contraction() > self.theta or self.test.step > self.sigma:
+        if self.test.contraction() > self.theta or self.step > self.sigma:
             return False
         return np.array_equal(self.assembler.switches(x), self.switches)
 
@@ -251,7 +268,7 @@ def solve(assembler, x0: np.ndarray, options: Mapping[str, object] | None = None
         snes.setMonitor(lambda s, its, fnorm: history.append(fnorm))
         snes.setFromOptions()
         if not opts.hasName(prefix + "snes_convergence_test"):
-            snes.setConvergenceTest(test)
+            snes.setConvergenceTest(ctx.converged)
         if not system.n_condensed:
             layout.set_fieldsplit(ksp.getPC())
         t0 = perf_counter()

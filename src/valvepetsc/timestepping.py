@@ -51,10 +51,11 @@ NO_MUSCLE = dict.fromkeys(("A_x", "stop_gap", "stop_force", "rod_force", "rod_er
 #: Newton defaults of the FSI runs (over valvepetsc.petsc.DEFAULTS, under the run file's
 #: [petsc] table and the command line).
 NEWTON = MappingProxyType({
+    # × each field's residual scale: 5.1's fluid rows to 4e-9 N/m (the leaflet carries
+    # ~1 N/m), the solid rows to 3e-5 N/m (1e4 above their round-off floor, 1e-13 G L);
+    # 1e-10 took 3.15 instead of 2.85 iterations per step (steps 4–43, measured)
+    "snes_atol": 1e-9,
     "snes_divergence_tolerance": -1,  # contact rows (c δ) may start far above the first residual
-    # MUMPS's AMD ordering: its analysis took 0.014 s against METIS's 0.066 s on a condensed
-    # 5.1 system (25k unknowns), the numeric factorisation the same 0.046 s (measured)
-    "mat_mumps_icntl_7": 0,
     # modified Newton: one factorisation per step while each iteration shrinks the residual
     # by 1e-2 or more (5.1: 3 iterations, 1 factorisation instead of 2 and 2, measured)
     "newton_reuse_contraction": 0.2,
