@@ -134,7 +134,9 @@ def _fill_entries(rows, cols, fill, bucket):
 @njit(cache=True)
 def _distinct_sorted(n, start, bucket):
     """Per row, the distinct columns of its bucket in increasing order (CSR), and the CSR
-    slot of every bucket entry."""
+    slot of every bucket entry.  A row whose element columns repeat the previous row's
+    and whose diagonal (its bucket's last entry) is among them — the components of one
+    node — copies the previous row's result."""
     nown = start.size - 1
     seen = np.full(n, -1, dtype=np.int64)  # the last row that met the column, then nown + slot
     indptr = np.zeros(nown + 1, dtype=np.int64)
@@ -143,6 +145,19 @@ def _distinct_sorted(n, start, bucket):
     nnz = 0
     for r in range(nown):
         lo = nnz
+        if r and _same_bucket(bucket, start[r - 1], start[r] - 1, start[r], start[r + 1] - 1):
+            k = indptr[r] - indptr[r - 1]
+            prev = indices[indptr[r - 1]:indptr[r]]
+            d = np.searchsorted(prev, bucket[start[r + 1] - 1])
+            if d < k and prev[d] == bucket[start[r + 1] - 1]:
+                indices[lo:lo + k] = prev
+                m = start[r] - start[r - 1]
+                for p in range(start[r], start[r + 1] - 1):
+                    where[p] = where[p - m] + k
+                where[start[r + 1] - 1] = lo + d
+                nnz += k
+                indptr[r + 1] = nnz
+                continue
         for p in range(start[r], start[r + 1]):
             c = bucket[p]
             if seen[c] != r:
@@ -159,6 +174,17 @@ def _distinct_sorted(n, start, bucket):
             where[p] = seen[bucket[p]] - nown
         indptr[r + 1] = nnz
     return indptr, indices[:nnz], where
+
+
+@njit(cache=True)
+def _same_bucket(bucket, a0, a1, b0, b1):
+    """Whether bucket[a0:a1] equals bucket[b0:b1]."""
+    if a1 - a0 != b1 - b0:
+        return False
+    for p in range(a1 - a0):
+        if bucket[a0 + p] != bucket[b0 + p]:
+            return False
+    return True
 
 
 @njit(cache=True)

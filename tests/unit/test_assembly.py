@@ -17,11 +17,15 @@ def dense_sum(n, dofs_list, arrays):
     return A, b
 
 
+@pytest.mark.parametrize("paired", [False, True], ids=["scalar", "node pairs"])
 @pytest.mark.parametrize("r0, r1", [(0, 60), (17, 41)])
-def test_pattern_scatter_matches_dense(r0, r1):
+def test_pattern_scatter_matches_dense(r0, r1, paired):
+    """Also with dofs in node pairs (2 a, 2 a + 1), whose rows share their columns."""
     rng = np.random.default_rng(3)
     n = 60
-    dofs_list = [rng.choice(n, size=(25, 7), replace=True),
+    first = rng.choice(n // 2, size=(25, 4), replace=True)
+    dofs_list = [(2 * first[:, :, None] + np.arange(2)).reshape(25, 8) if paired else
+                 rng.choice(n, size=(25, 7), replace=True),
                  np.where(rng.random((9, 4)) < 0.3, -1, rng.integers(0, n, (9, 4)))]
     for d in dofs_list:  # an element never names a dof twice
         for row in d:
