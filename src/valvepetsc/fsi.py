@@ -82,16 +82,21 @@ class Coupling:
         a, b = self.vertices[:-1], self.vertices[1:]
         return np.column_stack([a, b, m.nv + self.edges])
 
-    def blocks(self, layout, fluid_dirichlet: np.ndarray):
-        """Coupling elements: dofs (ne, nd) and the constant matrices A (ne, nd, nd)."""
-        mesh = self._mesh
+    def _trace_rule(self):
+        """Gauss points ξ (nq,) on every chain edge, the fluid trace basis N (nq, 3) in
+        (start, end, mid) order and the weights ds (ne, nq) on the curved edges."""
         xi, w = quadrature.gauss_line(N_QUAD)
         N, dN = q2.edge_tabulate(xi)  # fluid trace basis, nodes at ξ = 0, 1/2, 1 ...
         N, dN = N[:, [0, 2, 1]], dN[:, [0, 2, 1]]  # ... reordered to (start, end, mid)
-        fn = self.edge_nodes()
-        X = np.concatenate([mesh.points, mesh.midpoints])[fn]  # (ne, 3, 2)
+        m = self._mesh
+        X = np.concatenate([m.points, m.midpoints])[self.edge_nodes()]  # (ne, 3, 2)
         tang = np.einsum("qa,ead->eqd", dN, X)
-        ds = w[None, :] * np.linalg.norm(tang, axis=-1)  # (ne, nq)
+        return xi, N, w[None, :] * np.linalg.norm(tang, axis=-1)
+
+    def blocks(self, layout, fluid_dirichlet: np.ndarray):
+        """Coupling elements: dofs (ne, nd) and the constant matrices A (ne, nd, nd)."""
+        xi, N, ds = self._trace_rule()
+        fn = self.edge_nodes()
         seg, s = self.adapted.edge_places(0, xi)
         Ns, _ = q2.edge_tabulate(s.ravel())
         Ns = Ns.reshape(*s.shape, 3)
@@ -136,6 +141,15 @@ class Coupling:
             v = lf[: self.n_line].reshape(-1, 2)
             return np.stack([v[:-1], v[1:]], axis=1)
         return lf[: self.n_line].reshape(-1, 2, 2)
+
+    def force(self, lf: np.ndarray) -> np.ndarray:
+        """(2,) force of the fluid on the solid, ∫_γf λ^fsi dγ (§4.2: λ^fsi is the
+        traction between fluid and solid; the solid rows carry −∫ w^s·λ, so +λ acts on
+        the solid), plus the free-end point multiplier when there is one."""
+        xi, _, ds = self._trace_rule()
+        mu = np.column_stack([1.0 - xi, xi])  # (nq, 2)
+        f = np.einsum("eq,qk,ekc->c", ds, mu, self.edge_multipliers(lf))
+        return f + (lf[self.n_line:self.n_line + 2] if self.ends is not None else 0.0)
 
     def end_block(self, layout, fluid_dirichlet: np.ndarray):
         """Free-end point constraint: dofs (1, 18), A (1, 18, 18), disabled λ dofs."""

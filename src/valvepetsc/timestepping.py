@@ -41,7 +41,7 @@ from valvepetsc.solidmesh import SolidMesh, from_quads, strip
 
 MAX_HALVINGS = 3
 HISTORY = ("step", "t", "dt", "tip_x", "tip_y", "contact_active", "contact_force", "gap_min",
-           "dp", "p_tip_min", "q_in", "q_section", "q_swept", "leak", "A_x", "stop_gap", "stop_force",
+           "dp", "F_x", "F_y", "p_tip_min", "q_in", "q_section", "q_swept", "leak", "A_x", "stop_gap", "stop_force",
            "rod_force", "rod_error", "triangles", "coupling_edges",
            "newton_its", "t_adapt", "t_map", "t_assemble", "t_factor", "t_solve", "t_step")
 NO_MUSCLE = dict.fromkeys(("A_x", "stop_gap", "stop_force", "rod_force", "rod_error"), float("nan"))
@@ -256,6 +256,8 @@ class FSISimulation:
         pr = self.cfg.probes
         q["dp"] = float(np.subtract(*post.pressure_at(mesh, p, np.array([pr["upstream"], pr["downstream"]]))))\
             if "upstream" in pr and "downstream" in pr else float("nan")
+        force = coupling.force(x[layout.field_slice("lf")]) if coupling else np.full(2, np.nan)
+        q["F_x"], q["F_y"] = float(force[0]), float(force[1])
         centre = mesh.cell_coords()[:, :3].mean(axis=1)
         near = np.linalg.norm(centre - xs[self.tip], axis=1) < 0.1 * (hi[1] - lo[1])
         q["p_tip_min"] = float(p[near, 0].min()) if near.any() else float("nan")
