@@ -273,6 +273,8 @@ class CutCell:
     coupling: bool = True  # False only to show that leakage tests can fail
     free_end: bool = True
     multiplier: str = "p1disc"  # λ^fsi space on γ^f: "p1disc" (§4.2) or "p1" (continuous)
+    ends: str = "vertex"  # an open γ^s end inside a triangle: "vertex" (made a mesh vertex,
+    # γ^f reaches it) or "cut" (the paper's cut only: an uncoupled last piece, §4.2)
 
 
 @dataclass(frozen=True)
@@ -327,9 +329,11 @@ def _solid(t: _Table) -> Solid:
 def _cutcell(t: _Table) -> CutCell:
     c = CutCell(t.q("eps_hat", "1", 0.2), t.get("smoothing_layers", 2, int),
                 t.get("coupling", True, bool), t.get("free_end", True, bool),
-                t.get("multiplier", "p1disc", str))
+                t.get("multiplier", "p1disc", str), t.get("ends", "vertex", str))
     if c.multiplier not in ("p1disc", "p1"):
         raise ConfigError(f"{t.where}.multiplier: unknown '{c.multiplier}' (use p1disc, p1)")
+    if c.ends not in ("vertex", "cut"):
+        raise ConfigError(f"{t.where}.ends: unknown '{c.ends}' (use vertex, cut)")
     if not 0.0 < c.eps_hat < 0.5:
         raise ConfigError(f"{t.where}.eps_hat: must lie in (0, 0.5), got {c.eps_hat}")
     if c.smoothing_layers < 0:

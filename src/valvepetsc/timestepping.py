@@ -152,7 +152,7 @@ class FSISimulation:
         curve = Curve(xs[self.solid.part(self.side).nodes])
         try:
             am = adapt(self.base, [curve], self.cfg.cutcell.eps_hat, self.smoothing,
-                       allow_outside=not initial)
+                       allow_outside=not initial, ends=self.cfg.cutcell.ends)
             if am.n_chain_breaks:  # checked here, so the step that made it is retried
                 raise CutCellError(f"γ^f has {am.n_chain_breaks} break(s): no fluid edge joins "
                                    "two consecutive γ^f vertices")

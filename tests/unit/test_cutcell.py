@@ -46,7 +46,9 @@ def min_angle(mesh):
     return float(np.min(ang))
 
 
-def check_invariants(base, am, eps_hat, smoothed, area_floor=AREA_FLOOR):
+def check_invariants(base, am, eps_hat, smoothed, area_floor=AREA_FLOOR, ends="cut"):
+    """The adapted mesh's invariants; with ``ends="vertex"`` the counts of the paper's cut
+    (children per cut triangle, vertices moved only by ε̂) give way to the end vertices."""
     m = am.mesh
     # conforming: every edge in one (boundary) or two triangles; boundary = tagged
     cnt = np.bincount(m.tri_edges.ravel(), minlength=m.ne)
@@ -62,6 +64,10 @@ def check_invariants(base, am, eps_hat, smoothed, area_floor=AREA_FLOOR):
     a, a0 = areas(m), areas(base)
     assert a.sum() == pytest.approx(a0.sum(), rel=1e-12)
     assert np.all(a >= area_floor * a0[am.parent])
+    assert np.array_equal(am.child_ptr, np.searchsorted(am.parent, np.arange(base.nt + 1)))
+    if ends == "vertex":
+        check_ends(am)
+        return check_gamma_f(am)
     # counts: a triangle with c cut edges becomes c + 1
     ncut = np.zeros(base.ne, int)
     ncut[am.cut_edges] = 1
@@ -93,7 +99,25 @@ def check_invariants(base, am, eps_hat, smoothed, area_floor=AREA_FLOOR):
         assert set(moved) <= set(am.shift_vertices) | set(hits)
         dist = np.linalg.norm(m.points[: base.nv][moved] - base.points[moved], axis=1)
         assert np.all(dist <= 0.5 * H * 2)
-    # γ^f: on γ^s, one ordered chain per curve, midside nodes on γ^s along the normal
+    check_gamma_f(am)
+
+
+def check_ends(am):
+    """Open curves inside the domain: γ^f runs from end to end, the ends are vertices."""
+    m = am.mesh
+    assert am.free_ends == ()
+    for ci, c in enumerate(am.curves):
+        if c.closed:
+            continue
+        v = am.gamma_f_vertices[ci]
+        assert maxabs(m.points[v[[0, -1]]] - c.nodes[[0, -1]]) <= 1e-12
+        tau = am.gamma_f_segment[ci] + am.gamma_f_s[ci]
+        assert tau[0] == 0.0 and tau[-1] == c.n_segments
+
+
+def check_gamma_f(am):
+    """γ^f on γ^s, one ordered chain per curve, midside nodes on γ^s along the normal."""
+    m = am.mesh
     assert am.n_chain_breaks == 0
     n_off = 0
     for ci, c in enumerate(am.curves):
@@ -169,6 +193,16 @@ def test_open_curves_invariants(curve, eps_hat):
     for fe in am.free_ends:
         t = am.mesh.points[am.mesh.triangles[fe.triangle]]
         assert fe.triangle >= 0 and np.linalg.norm(t.mean(0) - fe.point) < 2 * H
+
+
+@FAST
+@given(open_curves, st.floats(0.05, 0.49))
+def test_open_curve_ends_become_vertices(curve, eps_hat):
+    """ends="vertex": both ends of a curve inside the fluid are γ^f vertices (no free end),
+    with and without smoothing."""
+    for smoothing in (None, SmoothingOptions()):
+        am = adapt(BASE, curve, eps_hat, smoothing=smoothing, ends="vertex")
+        check_invariants(BASE, am, eps_hat, smoothed=True, ends="vertex")
 
 
 @FAST

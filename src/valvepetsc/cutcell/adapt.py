@@ -27,6 +27,7 @@ from types import MappingProxyType
 import numpy as np
 
 from valvepetsc.cutcell.curve import Curve, CutCellError, _line_roots, _segment_bboxes
+from valvepetsc.cutcell.ends import follow, insert_end
 from valvepetsc.cutcell.intersect import apply_eps_rule, vertex_kinds
 from valvepetsc.cutcell.locate import Locator
 from valvepetsc.cutcell.smooth import SmoothingOptions, layers_from, smooth, vertex_graph
@@ -158,7 +159,7 @@ class _BaseData:
         cnt = np.bincount(base.tri_edges.ravel(), minlength=base.ne)
         self.ebound = cnt == 1
         self.vkind = vertex_kinds(base.points, E, self.ebound, base.edge_tags, nv)
-        self.tptr, self.tidx, _, _ = vertex_graph(T, E, nv)
+        self.tptr, self.tidx, self.nptr, self.nidx = vertex_graph(T, E, nv)
         p = base.points[T]
         self.area2 = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (
             p[:, 2, 0] - p[:, 0, 0]
@@ -224,6 +225,7 @@ def adapt(
     min_area_ratio: float = 0.1,
     max_pass: int = 8,
     allow_outside: bool = False,
+    ends: str = "cut",
 ) -> AdaptedMesh:
     """Cut ``base`` along the curves γ^s and return the adapted mesh (§4.1.1–4.1.3).
 
@@ -243,6 +245,10 @@ def adapt(
         uncoupled, γ^f ends on the wall there (chain pairs across the outside piece get
         an edge only if a wall edge joins them, else −1); a free end outside the fluid
         has ``triangle = −1``.
+    ends : ``"vertex"``: an open curve's ends inside the fluid become mesh vertices, the
+        cells around them moving with them, and γ^f reaches them
+        (:mod:`valvepetsc.cutcell.ends`); ``"cut"``: the paper's cut only, the last piece
+        stays a free end (§4.2).
 
     Raises
     ------
@@ -255,7 +261,31 @@ def adapt(
         raise CutCellError("no curve given")
     bd = _base_data(base)
     _validate(base, bd, curves, float(eps_hat), allow_outside)
-    eps_hat = float(eps_hat)
+    if ends not in ("vertex", "cut"):
+        raise CutCellError(f"ends must be 'vertex' or 'cut', got {ends!r}")
+    args = (base, bd, curves, float(eps_hat), smoothing, curved, float(min_area_ratio), int(max_pass))
+    am = _cut(*args, ends=ends, follow_ends=ends == "vertex")
+    if ends == "vertex" and _min_area_ratio(am) < FOLLOW_FLOOR:
+        am = _cut(*args, ends=ends, follow_ends=False)  # the ends inserted into the cut instead
+    return am
+
+
+#: a cut whose cells around a moved end (``ends.follow``) fall below this share of their
+#: base triangle's area is redone with the ends inserted after the cut
+FOLLOW_FLOOR = 1e-3
+
+
+def _min_area_ratio(am: AdaptedMesh) -> float:
+    def area2(m):
+        p = m.points[m.triangles]
+        d1, d2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+        return d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    return float(np.min(area2(am.mesh) / area2(am.base)[am.parent]))
+
+
+def _cut(base, bd, curves, eps_hat, smoothing, curved, min_area_ratio, max_pass, *, ends,
+         follow_ends):
+    """The stages of :func:`adapt` on validated input."""
     nv0, ne0 = base.nv, base.ne
     T0, E0, TE0 = base.triangles, base.edges, base.tri_edges
 
@@ -276,6 +306,13 @@ def adapt(
     P = base.points.copy()
     on_seg = np.full(nv0, -1, dtype=np.int64)
     on_s = np.zeros(nv0)
+    if follow_ends:  # the cells around each open end move with it (ends.follow)
+        open_g = np.array([g for i, c in enumerate(curves) if not c.closed
+                           for g in (seg_off[i], seg_off[i + 1] - 1)], dtype=np.int64)
+        open_s = np.tile([0.0, 1.0], len(open_g) // 2)
+        w = follow(P, T0, bd.area2, bd.vkind, bd.locator, bd.nptr, bd.nidx, bd.tptr, bd.tidx,
+                   _eval_many(S, open_g, open_s))
+        on_seg[w[w >= 0]], on_s[w[w >= 0]] = open_g[w >= 0], open_s[w >= 0]
     cut, tt, sg, ss, action, rec_e, rec_v, rec_t = apply_eps_rule(
         P, T0, E0, S, sbox, eps_hat, bd.vkind, bd.ebound, bd.tptr, bd.tidx, bd.area2,
         float(min_area_ratio), on_seg, on_s, int(max_pass), end_g, end_s, seg_next,
@@ -350,6 +387,16 @@ def adapt(
     tri, parent, child_ptr, misses = split_triangles(
         T0, TE0, enode, X, ch_ptr, ch_a, ch_b, TEMPLATES, NCAND
     )
+    node_edge = cut_e
+    if ends == "vertex":
+        X, tri, parent, chains = _ends_as_vertices(X, tri, parent, chains, curves, v_seg >= 0)
+        pts = np.concatenate([ch[0] for ch in chains]).astype(np.int64)
+        curve_of = np.concatenate([np.full(len(ch[0]), ci) for ci, ch in enumerate(chains)])
+        loc = np.concatenate([ch[1] for ch in chains]).astype(np.int64)
+        s = np.concatenate([ch[2] for ch in chains]).astype(np.float64)
+        node_edge = np.concatenate([cut_e, np.full(len(X) - nv, -1, dtype=np.int64)])
+        nv = len(X)
+        child_ptr = np.searchsorted(parent, np.arange(base.nt + 1)).astype(np.int64)
     edges, tri_edges = build_edges(tri)
     nmax = bd.nmax
     keys = edges[:, 0] * nmax + edges[:, 1]
@@ -363,7 +410,8 @@ def adapt(
     okk = bd.ekeys[pos] == keys[old]
     parent_edge[np.flatnonzero(old)[okk]] = pos[okk]
     half = (b >= nv0) & (a < nv0)
-    eh = cut_e[b[half] - nv0]
+    half[half] = node_edge[b[half] - nv0] >= 0  # not a curve end made a vertex
+    eh = node_edge[b[half] - nv0]
     okh = (E0[eh, 0] == a[half]) | (E0[eh, 1] == a[half])
     parent_edge[np.flatnonzero(half)[okh]] = eh[okh]
     has = parent_edge >= 0
@@ -459,7 +507,7 @@ def adapt(
     vs_local[pts] = s
     return AdaptedMesh(
         mesh=mesh, base=base, curves=curves, eps_hat=eps_hat, parent=parent,
-        child_ptr=child_ptr, node_edge=cut_e.copy(), vertex_segment=vseg_local,
+        child_ptr=child_ptr, node_edge=node_edge.copy(), vertex_segment=vseg_local,
         vertex_s=vs_local, vertex_curve=vcurve, gamma_f_vertices=tuple(gv),
         gamma_f_edges=tuple(ge), gamma_f_segment=tuple(gseg), gamma_f_s=tuple(gs),
         gamma_f_mid_segment=tuple(gmseg), gamma_f_mid_s=tuple(gms), free_ends=tuple(free),
@@ -504,6 +552,48 @@ def _keep_cells_valid(X, tri, tri_edges, edges, mid, ce):
         f[idx] = 0.0 if it >= 5 else 0.5 * f[idx]
         mid[ce] = chord + f[:, None] * (target - chord)
     return int(np.sum(f < 1.0))
+
+
+def _ends_as_vertices(X, tri, parent, chains, curves, on_curve):
+    """Each open curve's ends not reached by its chain become chain vertices
+    (:func:`valvepetsc.cutcell.ends.insert_end`).  Returns the new positions, triangles,
+    parents and chains."""
+    chains = list(chains)
+    on = np.asarray(on_curve, dtype=bool)
+
+    def grow(on, n):
+        return np.concatenate([on, np.zeros(n - len(on), dtype=bool)])
+
+    for ci, c in enumerate(curves):
+        ids, lk, ls = chains[ci]
+        m = c.n_segments
+        if c.closed or len(ids) == 0:
+            continue
+        for at_start in (True, False):
+            end = 0 if at_start else -1
+            tau = lk[end] + ls[end]
+            if (at_start and tau <= 1e-12) or (not at_start and tau >= m - 1e-12):
+                continue
+            ke, se = (0, 0.0) if at_start else (m - 1, 1.0)
+            v = ids[end]
+            got = insert_end(X, tri, parent, on, v, c.evaluate(ke, se))
+            if got is None:
+                continue
+            X, tri, parent, w, _ = got
+            on = grow(on, len(X))
+            on[w] = True
+            if w == v:  # the chain's end vertex moved onto the end: its new place
+                ids, lk, ls = (ids[1:], lk[1:], ls[1:]) if at_start else (ids[:-1], lk[:-1], ls[:-1])
+            ids, lk, ls = _extend(ids, lk, ls, w, ke, se, at_start)
+        chains[ci] = (ids, lk, ls)
+    return X, tri, parent, chains
+
+
+def _extend(ids, lk, ls, v, k, s, at_start):
+    """A chain with vertex v at curve place (k, s) added at its start or end."""
+    if at_start:
+        return np.r_[v, ids], np.r_[k, lk], np.r_[s, ls]
+    return np.r_[ids, v], np.r_[lk, k], np.r_[ls, s]
 
 
 def _tris_of(p, nv0, bd, enode, cut_e):
