@@ -28,6 +28,7 @@ from valvepetsc.config import ConfigError, Run
 from valvepetsc.contact import HalfPlane
 from valvepetsc.cutcell.adapt import AdaptedMesh, adapt
 from valvepetsc.cutcell.curve import Curve, CutCellError
+from valvepetsc.cutcell.locate import Locator
 from valvepetsc.cutcell.smooth import SmoothingOptions
 from valvepetsc.flow import load_mesh
 from valvepetsc.fluid import FluidTerm, VelocityConditions, fluid_sizes, natural_terms
@@ -125,6 +126,7 @@ class FSISimulation:
         if self.muscle is not None:
             self.ell = float(np.linalg.norm(self.solid.X[self.tip] - np.array(self.muscle.A)))
         self.smoothing = SmoothingOptions(layers=run.cutcell.smoothing_layers)
+        self.boundary = Boundary(self.base)
         self.out = Path(run.output)
         # The solid rows cancel stresses of size G: their round-off floor is ~1e-16 G L.
         length = float(np.ptp(self.solid.X, axis=0).max())
@@ -220,6 +222,7 @@ class FSISimulation:
         nn2 = 2 * self.solid.nn
         xs = st.xs + dt * us[:nn2].reshape(-1, 2)
         a = st.a + dt * us[nn2] if chord else st.a
+        self._check_inside(xs, t)
         t1 = perf_counter()
         with _event("adapt"):
             new = self._adapt(xs)
@@ -240,6 +243,17 @@ class FSISimulation:
         self.last = {"x": x, "layout": layout, "fluid": fluid, "mesh": am.mesh, "coupling": coupling,
                      "contact": contact, "xs": xs, "res": res}
         return nxt, new, q
+
+    def _check_inside(self, xs: np.ndarray, t: float) -> None:
+        """Raise :class:`SolidEscaped` if a solid node left the fluid domain through a wall
+        other than the contact wall (through that one, the nodes off γ^c may, §5.1)."""
+        for i, wall in self.boundary.outside(xs):
+            if wall != self.cfg.contact.wall:
+                x, y = xs[i]
+                have = self.cfg.contact.wall
+                raise SolidEscaped(f"{self.cfg.path}: at t = {t:.6g} s the solid left the fluid domain "
+                                   f"through '{wall}' (node at ({x:.6g}, {y:.6g}) m), which is not its "
+                                   "contact wall " + (f"('{have}')" if have else "(the run has no [contact] wall)"))
 
     # -- derived quantities ----------------------------------------------------------------
     def _quantities(self, am, x, layout, fluid, contact, coupling, xs_old, xs, t) -> dict:
@@ -383,6 +397,11 @@ class FSISimulation:
                 try:
                     nxt, new, q = self._try_step(dt)
                     break
+                except SolidEscaped as e:
+                    self._write_checkpoint()
+                    hist.close()
+                    raise SolidEscaped(f"{e}; step {self.state.step + 1} rejected, last good state "
+                                       f"(t = {self.state.t:.6g}) in {self.out / 'checkpoint.h5'}") from None
                 except (newton.NewtonFailure, CutCellError) as e:
                     if attempt == MAX_HALVINGS:
                         self._write_checkpoint()
@@ -421,6 +440,34 @@ class FSISimulation:
 
 class StepFailure(RuntimeError):
     """A time step failed even with the smallest Δt; the last good state is checkpointed."""
+
+
+class SolidEscaped(ConfigError):
+    """The solid left the fluid domain through a wall that is not its contact wall: the
+    run lacks a contact surface there (a set-up mistake, reported as one line)."""
+
+
+class Boundary:
+    """Which wall of the base mesh a point outside the fluid domain left through."""
+
+    def __init__(self, mesh: TriMesh):
+        self.locator = Locator(mesh.cell_coords())
+        bound = np.flatnonzero(mesh.edge_tags > 0)
+        self.seg = mesh.points[mesh.edges[bound]]  # (nb, 2, 2)
+        names = {v: k for k, v in mesh.tag_names.items()}
+        self.names = [names.get(int(t), str(t)) for t in mesh.edge_tags[bound]]
+
+    def outside(self, x: np.ndarray) -> list[tuple[int, str]]:
+        """(index, wall name) of the points ``x`` (n, 2) outside the domain, the wall being
+        the part of the boundary nearest to each."""
+        _, _, found = self.locator.locate(x, tol=1e-9)
+        out = []
+        a, d = self.seg[:, 0], self.seg[:, 1] - self.seg[:, 0]
+        for i in np.flatnonzero(~found):
+            t = np.clip(np.einsum("bd,bd->b", x[i] - a, d) / np.einsum("bd,bd->b", d, d), 0.0, 1.0)
+            dist = np.linalg.norm(a + t[:, None] * d - x[i], axis=1)
+            out.append((int(i), self.names[int(np.argmin(dist))]))
+        return out
 
 
 def summary(rows: list[dict], wall: float) -> dict:

@@ -87,3 +87,20 @@ def test_output_folder_in_use_is_refused(tmp_path):
     p = run_cli(tmp_path, BASE, "run")
     assert p.returncode == 2 and "in use by process" in p.stderr, p.stderr
     assert (out / "results.json").read_text() == "keep"
+
+
+def test_solid_leaving_through_a_wall_without_contact(tmp_path):
+    """A leaflet swinging through the axis with no contact wall there: the step is rejected
+    with one line naming the wall, exit 2, the last good state checkpointed."""
+    text = (SLAB.replace('G = "1.2 MPa"', 'G = "1e7 Pa"').replace('tip = ["9 cm", "0.1 cm"]', 'tip = ["9 cm", "0.02 cm"]')
+            .replace('wall = "axis"', "").replace('t_end = "1 s"', 't_end = "30 ms"')
+            .replace('file = "meshes/slab.msh"', f'file = "{tmp_path}/m.msh"'))
+    f = tmp_path / "case.toml"
+    f.write_text(text)
+    p = subprocess.run([sys.executable, "-m", "valvepetsc", "run", str(f)],
+                       capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    lines = p.stderr.strip().splitlines()
+    assert p.returncode == 2, p.stderr
+    assert len(lines) == 1 and "left the fluid domain through 'axis'" in lines[0], p.stderr
+    assert "Traceback" not in p.stderr
+    assert (tmp_path / "out" / "slab_contact" / "checkpoint.h5").is_file()
