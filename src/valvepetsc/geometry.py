@@ -17,6 +17,8 @@ Run ``python -m valvepetsc.geometry DIR`` to write every case of :data:`CASES` a
 
 from __future__ import annotations
 
+import inspect
+import math
 import os
 import sys
 from collections.abc import Callable, Iterator
@@ -82,8 +84,8 @@ def _polyline(xy: list[tuple[float, float]]) -> tuple[list[int], list[int]]:
     return pts, lines
 
 
-def _zone_field(x0: float, x1: float, height: float, sizes: _ChannelSizes) -> None:
-    """Background size: ``h_zone`` over x ∈ [x0, x1], growing linearly to ``h_far``."""
+def _zone_field(x0: float, x1: float, height: float, sizes: _ChannelSizes) -> int:
+    """Size field ``h_zone`` over x ∈ [x0, x1], growing linearly to ``h_far``; its tag."""
     f = gmsh.model.mesh.field.add("Box")
     for key, value in (
         ("VIn", sizes.h_zone),
@@ -95,7 +97,29 @@ def _zone_field(x0: float, x1: float, height: float, sizes: _ChannelSizes) -> No
         ("Thickness", sizes.transition),
     ):
         gmsh.model.mesh.field.setNumber(f, key, value)
-    gmsh.model.mesh.field.setAsBackgroundMesh(f)
+    return f
+
+
+def _threshold(dist: int, size_min: float, size_max: float, dist_max: float,
+               local: bool = False) -> int:
+    """Size ``size_min`` where the distance field ``dist`` is 0, growing linearly to
+    ``size_max`` at ``dist_max`` (beyond: ``size_max``, or no constraint if ``local``);
+    its tag."""
+    size = gmsh.model.mesh.field.add("Threshold")
+    for key, value in (("InField", dist), ("SizeMin", size_min), ("SizeMax", size_max),
+                       ("DistMin", 0.0), ("DistMax", dist_max), ("StopAtDistMax", int(local))):
+        gmsh.model.mesh.field.setNumber(size, key, value)
+    return size
+
+
+class _Spot(NamedTuple):
+    """Local refinement at a corner ``point`` of a channel's outline: element size
+    ``size`` there, growing linearly to ``size_max`` within ``radius``."""
+
+    point: tuple[float, float]
+    size: float
+    size_max: float
+    radius: float
 
 
 def _channel(
@@ -105,44 +129,61 @@ def _channel(
     zone: tuple[float, float],
     sizes: _ChannelSizes,
     layer: tuple[float, int] | None = None,
+    hole: tuple[tuple[float, float], ...] = (),
+    spots: tuple[_Spot, ...] = (),
 ) -> Path:
     """Mesh the channel [0, length] × [0, height] with a finer zone in x.
 
     Groups: ``inlet`` (x = 0), ``outlet`` (x = length), ``wall`` (y = height),
     ``axis`` (y = 0).  With ``layer = (thickness, n)`` a strip [zone] × [0, thickness]
-    along the axis is meshed as one layer of 2 (n − 1) structured triangles.
+    along the axis is meshed as one layer of 2 (n − 1) structured triangles.  A
+    ``hole`` (its corners in the wall's direction, from the outlet towards the inlet) is
+    a notch in the wall whose sides form the group ``plate``.  ``spots`` refine the size
+    at corners of the outline.
     """
     x0, x1 = zone
     if not 0.0 < x0 < x1 < length:
         raise MeshError(f"fine zone {zone} not inside the channel [0, {length}]")
-    if layer is None:
-        _, (axis, outlet, wall, inlet) = _polyline(
-            [(0.0, 0.0), (length, 0.0), (length, height), (0.0, height)]
-        )
-        loop = gmsh.model.geo.addCurveLoop([axis, outlet, wall, inlet])
-        surfaces = [gmsh.model.geo.addPlaneSurface([loop])]
-        axis_parts = [axis]
-    else:
+    bottom = [(0.0, 0.0), (length, 0.0)]
+    if layer is not None:
         delta, n = layer
         if not 0.0 < delta < height:
             raise MeshError(f"layer thickness {delta} not inside (0, {height})")
-        # Outer boundary with the strip's upper side in place of the axis over the zone.
-        p, (a0, up0, top_s, down1, a1, outlet, wall, inlet) = _polyline(
-            [(0.0, 0.0), (x0, 0.0), (x0, delta), (x1, delta), (x1, 0.0), (length, 0.0),
-             (length, height), (0.0, height)]
-        )
+        # The strip's upper side in place of the axis over the zone.
+        bottom[1:1] = [(x0, 0.0), (x0, delta), (x1, delta), (x1, 0.0)]
+    outline = [*bottom, (length, height), *hole, (0.0, height)]
+    p, lines = _polyline(outline)
+    nb = len(bottom)
+    outlet, top, inlet = lines[nb - 1], lines[nb:-1], lines[-1]
+    outer = gmsh.model.geo.addCurveLoop(lines)
+    surfaces = [gmsh.model.geo.addPlaneSurface([outer])]
+    if layer is None:
+        axis_parts = lines[:1]
+    else:
+        a0, up0, top_s, down1, a1 = lines[:5]
         a_zone = gmsh.model.geo.addLine(p[1], p[4])
-        outer = gmsh.model.geo.addCurveLoop([a0, up0, top_s, down1, a1, outlet, wall, inlet])
         strip = gmsh.model.geo.addCurveLoop([a_zone, -down1, -top_s, -up0])
-        main = gmsh.model.geo.addPlaneSurface([outer])
         thin = gmsh.model.geo.addPlaneSurface([strip])
         for curve, nodes in ((a_zone, n), (top_s, n), (up0, 2), (down1, 2)):
             gmsh.model.geo.mesh.setTransfiniteCurve(curve, nodes)
         gmsh.model.geo.mesh.setTransfiniteSurface(thin, "Alternate", [p[1], p[4], p[3], p[2]])
-        surfaces = [main, thin]
+        surfaces.append(thin)
         axis_parts = [a0, a_zone, a1]
-    _zone_field(x0, x1, height, sizes)
-    groups = {"inlet": [inlet], "outlet": [outlet], "wall": [wall], "axis": axis_parts}
+    size = _zone_field(x0, x1, height, sizes)
+    groups = {"inlet": [inlet], "outlet": [outlet], "wall": [top[0], top[-1]] if hole else top,
+              "axis": axis_parts}
+    if hole:
+        groups["plate"] = top[1:-1]
+    if spots:
+        gmsh.model.geo.synchronize()
+        fields = [size]
+        for spot in spots:
+            dist = gmsh.model.mesh.field.add("Distance")
+            gmsh.model.mesh.field.setNumbers(dist, "PointsList", [p[outline.index(spot.point)]])
+            fields.append(_threshold(dist, spot.size, spot.size_max, spot.radius, local=True))
+        size = gmsh.model.mesh.field.add("Min")
+        gmsh.model.mesh.field.setNumbers(size, "FieldsList", fields)
+    gmsh.model.mesh.field.setAsBackgroundMesh(size)
     return _write(path, groups, surfaces)
 
 
@@ -182,11 +223,7 @@ def dfg(path: PathLike, h: float = 0.04, h_cyl: float = 0.005, grading: float = 
         dist = gmsh.model.mesh.field.add("Distance")
         gmsh.model.mesh.field.setNumbers(dist, "CurvesList", arcs)
         gmsh.model.mesh.field.setNumber(dist, "Sampling", 400)
-        size = gmsh.model.mesh.field.add("Threshold")
-        for key, value in (("InField", dist), ("SizeMin", h_cyl), ("SizeMax", h),
-                           ("DistMin", 0.0), ("DistMax", grading)):
-            gmsh.model.mesh.field.setNumber(size, key, value)
-        gmsh.model.mesh.field.setAsBackgroundMesh(size)
+        gmsh.model.mesh.field.setAsBackgroundMesh(_threshold(dist, h_cyl, h, grading))
         groups = {"inlet": [inlet], "outlet": [outlet], "walls": [bottom, top],
                   "cylinder": arcs}
         return _write(path, groups, [surface])
@@ -289,6 +326,119 @@ def mitral(
                         (layer, n) if with_layer else None)
 
 
+def _rigid_channel(path: PathLike, name: str, length: float, height: float, x0: float, x1: float,
+                   h: float, ratio: float, transition: float, h_inlet: float,
+                   hole: tuple[tuple[float, float], ...] = (), spots: tuple[_Spot, ...] = ()) -> Path:
+    """Check the sizes of a rigid-leaflet channel (one-line :class:`MeshError`), then mesh it
+    with the inlet's wall corner refined."""
+    if not (length > 0.0 and height > 0.0):
+        raise MeshError(f"channel size {length} x {height} must be positive")
+    if not (h > 0.0 and ratio >= 1.0 and transition > 0.0 and h_inlet > 0.0):
+        raise MeshError(f"need h, transition, h_inlet > 0 and ratio >= 1 "
+                        f"(got {h}, {transition}, {h_inlet}, {ratio})")
+    if not 0.0 < x0 < x1 < length:
+        raise MeshError(f"refinement box x0 = {x0}, x1 = {x1} not inside the channel (0, {length})")
+    sizes = _ChannelSizes(h, ratio * h, transition)
+    inlet = _Spot((0.0, height), h_inlet, sizes.h_far, transition)
+    with _session(name):
+        return _channel(path, length, height, (x0, x1), sizes, hole=hole, spots=(inlet, *spots))
+
+
+def channel(
+    path: PathLike,
+    length: float = 0.10,
+    height: float = 0.02,
+    x0: float = 0.012,
+    x1: float = 0.045,
+    h: float = 4.5e-4,
+    ratio: float = 4.0,
+    transition: float = 0.01,
+    h_inlet: float = 1.0e-5,
+) -> Path:
+    """Write the half channel of the rigid-leaflet benchmark (issue 9) for the cut-cell runs.
+
+    [0, length] × [0, height] with element size ``h`` over x ∈ [x0, x1] (all y), growing
+    linearly to ``ratio`` · h within ``transition`` outside.  The defaults: 10 × 2 cm,
+    h = 0.45 mm over x ∈ [1.2, 4.5] cm (about 2 elements across the 1 mm gap under the tip
+    of the leaflet (3, 2) → (2, 0.1) cm), 4h far away.  The leaflet is cut in by the adapter.
+
+    At the inlet's wall corner (0, height) a uniform inflow meets the no-slip wall: the
+    corner node is the wall's, so the discrete inflow misses about u h_c / 6 on the corner
+    edge of size h_c (1.4 % of the flux with h_c = 4 × 0.45 mm, measured), an O(h) error
+    in every load.  The size there is ``h_inlet``, growing to ``ratio`` · h within
+    ``transition``: 10 µm makes the deficit < 1e-4 of the flux for some 600 triangles.
+
+    Parameters
+    ----------
+    path : output ``.msh``.
+    length, height, x0, x1, h, transition, h_inlet : [m]; ratio : far size over ``h``.
+
+    Returns
+    -------
+    The path written.  Groups: ``inlet`` (x = 0), ``outlet`` (x = length), ``wall``
+    (y = height), ``axis`` (y = 0); surface ``fluid``.
+    """
+    return _rigid_channel(path, "channel", length, height, x0, x1, h, ratio, transition, h_inlet)
+
+
+def channel_plate(
+    path: PathLike,
+    length: float = 0.10,
+    height: float = 0.02,
+    x0: float = 0.012,
+    x1: float = 0.045,
+    h: float = 4.5e-4,
+    ratio: float = 4.0,
+    transition: float = 0.01,
+    h_inlet: float = 1.0e-5,
+    attach: tuple[float, float] = (0.03, 0.02),
+    tip: tuple[float, float] = (0.02, 0.001),
+    thickness: float = 5.0e-4,
+    h_tip: float = 1.0e-4,
+    tip_radius: float = 2.0e-3,
+) -> Path:
+    """Write :func:`channel` with the leaflet as a body-fitted no-slip hole (issue 9).
+
+    The hole is the parallelogram the FSI runs build (``timestepping.leaflet``): one
+    long side runs from ``attach`` (on the wall y = height) to ``tip``, the other is
+    that side shifted along the wall by ``thickness`` · |tip − attach| / |Δy|, so the
+    width normal to the strip is ``thickness`` and the attachment edge lies on the wall.
+    For a leaflet hanging from the top wall the shift is +x: the side attach → tip is
+    the strip's ``right`` side (the coupled one in ``runs/rigid_leaflet.toml``, facing
+    upstream when the tip lies upstream) and the thickness extends downstream.  As
+    ``thickness`` → 0 the hole tends to the zero-thickness plate on the coupled side
+    that the fictitious-domain coupling models.
+
+    The size is that of :func:`channel`, refined to ``h_tip`` at the two tip corners
+    (where the flow is singular) and growing linearly back to ``h`` within ``tip_radius``.
+
+    Parameters
+    ----------
+    path : output ``.msh``.
+    length, height, x0, x1, h, ratio, transition, h_inlet : as :func:`channel`.
+    attach, tip : ends of the coupled side [m]; ``attach`` on y = height.
+    thickness, h_tip, tip_radius : [m].
+
+    Returns
+    -------
+    The path written.  Groups: ``inlet``, ``outlet``, ``wall`` (the top wall either side
+    of the hole), ``axis``, ``plate`` (the hole's three sides, no-slip); surface ``fluid``.
+    """
+    (ax, ay), (bx, by) = attach, tip
+    if abs(ay - height) > 1e-12 * height:
+        raise MeshError(f"plate attach {list(attach)} is not on the wall y = {height}")
+    if not (0.0 < by < height and thickness > 0.0 and h_tip > 0.0 and tip_radius > 0.0):
+        raise MeshError(f"need 0 < tip y < {height}, thickness, h_tip, tip_radius > 0 "
+                        f"(got {by}, {thickness}, {h_tip}, {tip_radius})")
+    w = thickness * math.hypot(bx - ax, by - ay) / (ay - by)
+    if not 0.0 < min(ax, bx) < max(ax, bx) + w < length:
+        raise MeshError(f"plate {list(attach)} -> {list(tip)} (+{w:.3g} in x) not inside the channel")
+    hole = ((ax + w, ay), (bx + w, by), (bx, by), (ax, ay))
+    tips = tuple(_Spot(c, h_tip, h, tip_radius) for c in hole[1:3])
+    return _rigid_channel(path, "channel_plate", length, height, x0, x1, h, ratio, transition,
+                          h_inlet, hole, tips)
+
+
 CASES: MappingProxyType[str, Callable[..., Path]] = MappingProxyType({
     "dfg": dfg,
     "dfg_fine": partial(dfg, h=0.01, h_cyl=0.0015),
@@ -296,16 +446,31 @@ CASES: MappingProxyType[str, Callable[..., Path]] = MappingProxyType({
     "mitral_coarse": partial(mitral, resolution="coarse"),
     "mitral_coarse+": partial(mitral, resolution="coarse+"),
     "mitral_fine": partial(mitral, resolution="fine"),
+    "channel": channel,
+    "channel_plate": channel_plate,
 })
 """Named base meshes: name → builder ``f(path, **kw)``."""
 
 
 def build(name: str, path: PathLike, **kw) -> Path:
-    """Write the base mesh ``name`` of :data:`CASES` to ``path`` (keywords override)."""
+    """Write the base mesh ``name`` of :data:`CASES` to ``path`` (keywords override).
+
+    Keywords are SI numbers or [x, y] points (a run file's ``[mesh] params``); an unknown
+    or ill-typed one raises :class:`MeshError`.
+    """
     try:
         builder = CASES[name]
     except KeyError:
         raise MeshError(f"unknown mesh '{name}' (known: {', '.join(CASES)})") from None
+    known = [k for k in inspect.signature(builder).parameters if k != "path"]
+    for key, value in kw.items():
+        if key not in known:
+            raise MeshError(f"mesh '{name}': unknown parameter '{key}' (known: {', '.join(known)})")
+        point = isinstance(value, (list, tuple)) and len(value) == 2
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                   for v in (value if point else [value])):
+            raise MeshError(f"mesh '{name}': parameter '{key}' must be an SI number or [x, y], "
+                            f"got {value!r}")
     return builder(path, **kw)
 
 

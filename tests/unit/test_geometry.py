@@ -152,3 +152,77 @@ def test_linear_triangles_get_straight_midpoints(tmp_path):
     assert mesh.nt == 2 and mesh.ne == 5
     np.testing.assert_allclose(mesh.midpoints, mesh.points[mesh.edges].mean(axis=1))
     np.testing.assert_array_equal(mesh.edges[mesh.boundary_edges("axis")], [[0, 1]])
+
+
+# -- the rigid-leaflet benchmark's channels (issue 9) ---------------------------------------
+RIGID = "runs/rigid_leaflet.toml"
+BODYFITTED = "runs/rigid_leaflet_bodyfitted.toml"
+
+
+def test_channel_sizes_and_inlet_corner(tmp_path):
+    meshes = [read_msh(geometry.build("channel", tmp_path / f"{h}.msh", h=h)) for h in (9e-4, 4.5e-4)]
+    for mesh in meshes:
+        assert set(mesh.tag_names) == {"inlet", "outlet", "wall", "axis"}
+        assert _area_and_min_det(mesh)[0] == pytest.approx(0.10 * 0.02, rel=1e-12)
+        # the inflow meets the no-slip wall at (0, 0.02): its edge there is h_inlet = 10 um
+        e = mesh.boundary_edges("inlet")
+        p = mesh.points[mesh.edges[e]]
+        corner = np.any(np.all(np.isclose(p, [0.0, 0.02], rtol=0, atol=1e-14), axis=-1), axis=1)
+        assert np.linalg.norm(p[corner, 0] - p[corner, 1], axis=1).max() < 2e-5
+    assert 3.0 < meshes[1].nt / meshes[0].nt < 4.5  # the zone dominates: ~ 1/h²
+
+
+def test_channel_plate_hole_is_the_fsi_leaflet(tmp_path):
+    """The hole's sides are the FSI solid's ``right``, ``tip`` and ``left`` sides: the
+    body-fitted reference and the cut-cell run describe one leaflet."""
+    from valvepetsc import config
+    from valvepetsc.timestepping import leaflet
+
+    fsi, bf = config.load(RIGID), config.load(BODYFITTED)
+    p = bf.mesh.params
+    assert (tuple(p["attach"]), tuple(p["tip"]), p["thickness"]) == \
+        (fsi.solid.attach, fsi.solid.tip, fsi.solid.thickness)
+    plate = read_msh(geometry.build("channel_plate", tmp_path / "p.msh", **{**p, "h": 9e-4}))
+    base = read_msh(geometry.build("channel", tmp_path / "c.msh", **{**fsi.mesh.params, "h": 9e-4}))
+    solid = leaflet(fsi.solid, base)
+    right, left = solid.part("right").nodes, solid.part("left").nodes
+    corners = solid.X[[left[0], left[-1], right[-1], right[0]]]  # the hole's order, outlet side first
+    np.testing.assert_allclose(solid.X[right[[0, -1]]], [fsi.solid.attach, fsi.solid.tip], atol=1e-15)
+    v = plate.points[np.unique(plate.edges[plate.boundary_edges("plate")])]
+    a, b = corners[:-1], corners[1:]  # the three sides
+    s = np.clip(np.einsum("vsd,sd->vs", v[:, None] - a, b - a) / np.sum((b - a) ** 2, axis=1), 0, 1)
+    dist = np.linalg.norm(v[:, None] - (a + s[..., None] * (b - a)), axis=-1).min(axis=1)
+    assert dist.max() < 1e-14
+    assert all(np.isclose(v, c, rtol=0, atol=1e-14).all(axis=1).any() for c in corners)
+    hole = fsi.solid.thickness * np.linalg.norm(np.subtract(fsi.solid.tip, fsi.solid.attach))
+    assert _area_and_min_det(plate)[0] == pytest.approx(0.10 * 0.02 - hole, rel=1e-12)
+    assert set(plate.tag_names) == {"inlet", "outlet", "wall", "axis", "plate"}
+
+
+@pytest.mark.parametrize("name, kw, message", [
+    ("channel", {"hh": 1e-3}, "unknown parameter 'hh'"),
+    ("channel", {"h": "2 cm"}, "must be an SI number"),
+    ("channel", {"h": -1e-3}, "need h"),
+    ("channel", {"x1": 0.2}, "not inside the channel"),
+    ("channel_plate", {"attach": [0.03, 0.019]}, "not on the wall"),
+    ("channel_plate", {"tip": [0.02, -0.001]}, "need 0 < tip y"),
+    ("channel_plate", {"attach": [0.0998, 0.02], "tip": [0.0999, 0.001]}, "not inside the channel"),
+])
+def test_bad_channel_params(tmp_path, name, kw, message):
+    with pytest.raises(MeshError, match=message):
+        geometry.build(name, tmp_path / "x.msh", **kw)
+    assert not (tmp_path / "x.msh").exists()
+
+
+def test_bad_mesh_params_through_the_cli(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    text = Path(BODYFITTED).read_text().replace("h = 4.5e-4", 'h = "0.45 mm"')
+    text = text.replace('file = "meshes/rigid_leaflet_bodyfitted.msh"', f'file = "{tmp_path}/m.msh"')
+    (tmp_path / "case.toml").write_text(text)
+    p = subprocess.run([sys.executable, "-m", "valvepetsc", "run", "case.toml"], capture_output=True,
+                       text=True, timeout=120, cwd=tmp_path)
+    lines = p.stderr.strip().splitlines()
+    assert p.returncode == 2 and len(lines) == 1 and "parameter 'h' must be an SI number" in lines[0], p.stderr
