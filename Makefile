@@ -76,6 +76,10 @@ bench: install              ## where the time goes: fluid Newton iterations, FSI
 	$(PY) bench/bench_step.py
 	$(MPIRUN) $(PY) bench/bench_step.py
 
+.PHONY: accuracy
+accuracy: install           ## rigid-leaflet benchmark (issue 9): position, convergence, body-fitted t -> 0 reference (ARGS="--quick")
+	$(PY) studies/accuracy.py $(ARGS)
+
 .PHONY: meshes
 meshes: $(VENV)/.pip-done  ## base fluid meshes (gmsh) → meshes/*.msh
 	$(PY) -m valvepetsc.geometry meshes dfg slab mitral_coarse mitral_coarse+ mitral_fine
