@@ -28,9 +28,8 @@ and the hole's thickness.  Tables (plain text, also ``<out>/{a,b,c}.json`` and `
 
 Forces are those of the fluid on the leaflet per unit depth (N/m): body-fitted, the
 volume-integral residual force of ``FlowSimulation.quantities`` (c_D, c_L scaled back by
-½ ρ U² D); FSI, ∫_γf λ^fsi ds plus the free-end multiplier (§4.2; the solid rows carry
-−∫ w·λ, so λ is the load on the solid), from the history's ``F_x``, ``F_y`` when it has
-them, else from the final state.  Runs are serial; ``--reuse`` takes a run's
+½ ρ U² D); FSI, the history's ``F_x``, ``F_y`` at the last step (∫_γf λ^fsi ds plus the
+free-end multiplier, §4.2).  Runs are serial; ``--reuse`` takes a run's
 ``results.json`` from an earlier study instead of running it again (same parameters,
 not necessarily the same code).
 """
@@ -56,7 +55,6 @@ from petsc4py import PETSc  # noqa: E402
 import numpy as np  # noqa: E402
 
 from valvepetsc import config, geometry, io  # noqa: E402
-from valvepetsc.fem import q2, quadrature  # noqa: E402
 from valvepetsc.flow import FlowSimulation  # noqa: E402
 from valvepetsc.timestepping import FSISimulation  # noqa: E402
 
@@ -121,11 +119,10 @@ class Study:
             sim = FSISimulation(run, MPI.COMM_SELF, verbose=False)
             rows = sim.run()
             last = rows[-1]
-            fx, fy = (last["F_x"], last["F_y"]) if "F_x" in last else leaflet_force(sim)
             cp = sim.last["coupling"]
             n_seg = len(cp.chain_nodes) // 2
             length = math.dist(solid.attach, solid.tip)
-            return {"h": h, "dx": dx, "dy": dy, "dp": last["dp"], "F_x": fx, "F_y": fy,
+            return {"h": h, "dx": dx, "dy": dy, "dp": last["dp"], "F_x": last["F_x"], "F_y": last["F_y"],
                     "triangles": last["triangles"], "coupling_edges": last["coupling_edges"],
                     "short_mm": 1e3 * (n_seg - cp.sigma[-1]) * length / n_seg,
                     "tip_move_um": 1e6 * math.dist((last["tip_x"], last["tip_y"]), solid.tip),
@@ -153,24 +150,6 @@ class Study:
                     "triangles": sim.mesh.nt, "unknowns": sim.layout.size,
                     "newton_its": res["newton_its"]}
         return self._cached(folder, compute)
-
-
-def leaflet_force(sim: FSISimulation) -> tuple[float, float]:
-    """∫_γf λ^fsi ds (P1 per edge, Gauss on the P2 edge) plus the free-end multiplier:
-    the force of the fluid on the leaflet at the last step (§4.2)."""
-    L = sim.last
-    cp, x = L["coupling"], L["x"]
-    lf = x[L["layout"].field_slice("lf")]
-    lam = cp.edge_multipliers(lf)  # (ne, 2, 2): (start, end) × component
-    xi, w = quadrature.gauss_line(4)
-    _, dN = q2.edge_tabulate(xi)  # nodes at ξ = 0, ½, 1 …
-    mesh = L["mesh"]
-    X = np.concatenate([mesh.points, mesh.midpoints])[cp.edge_nodes()[:, [0, 2, 1]]]
-    ds = w * np.linalg.norm(np.einsum("qa,ead->eqd", dN, X), axis=-1)  # (ne, nq)
-    F = np.einsum("eq,qk,ekc->c", ds, np.column_stack([1 - xi, xi]), lam)
-    if cp.ends is not None:
-        F = F + lf[cp.n_line:cp.n_line + 2]
-    return float(F[0]), float(F[1])
 
 
 # -- sequences -----------------------------------------------------------------------------
