@@ -17,7 +17,7 @@ export NUMBA_CACHE_DIR := $(CURDIR)/.numba_cache
 MPIRUN := mpirun -n 2
 PETSC_OPTIONS_ARG ?=
 
-.PHONY: help install run test test-serial test-mpi bench dfg-2d1 dfg-2d2 slab-figures mitral
+.PHONY: help install run test test-serial test-mpi bench dfg-2d1 dfg-2d1-study dfg-2d2 slab-figures mitral
 help:                       ## list the targets
 	@grep -E '^[a-z0-9-]+:.*##' $(MAKEFILE_LIST) | sed 's/:.*##/\t/'
 
@@ -61,6 +61,9 @@ test-mpi: install
 
 dfg-2d1: install            ## DFG 2D-1 (steady, Re = 20) with errors against the reference
 	$(PY) -m valvepetsc run runs/dfg_2d1.toml $(ARGS)
+
+dfg-2d1-study: install      ## DFG 2D-1 errors on five mesh levels, three nearby meshes each (ARGS="--sizes h,h_cyl,grading")
+	$(PY) bench/dfg_convergence.py $(ARGS)
 
 dfg-2d2: install            ## DFG 2D-2 (Re = 100, periodic): Strouhal, max drag/lift
 	$(PY) -m valvepetsc run runs/dfg_2d2.toml $(ARGS)
