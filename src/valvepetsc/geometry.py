@@ -160,6 +160,10 @@ def dfg(path: PathLike, h: float = 0.04, h_cyl: float = 0.005, grading: float = 
     h, h_cyl : far-field and cylinder element sizes; the defaults give 2860 triangles
         (tests, coarse regression), ``h=0.01, h_cyl=0.0015`` 40040 (``dfg_fine``, bench).
     grading : distance from the cylinder over which the size grows from h_cyl to h.
+        For the steady forces, resolution around the cylinder (its gaps to the walls,
+        the near wake) pays more than at the rim: with 0.5 and h ≈ 12 h_cyl the c_D, c_L
+        errors of 2D-1 at ≈ 440k unknowns are 20× and 5× smaller than with 0.25 and
+        h = 20 h_cyl at ≈ 460k (``bench/dfg_convergence.py``, ``runs/dfg_2d1.toml``).
 
     Returns
     -------

@@ -11,16 +11,16 @@ from valvepetsc import config, newton
 from valvepetsc.flow import FlowSimulation
 
 REF = {"c_D": 5.57953523384, "c_L": 0.010618948146, "dp": 0.11752016697}
-TOL = {"c_D": 1e-3, "c_L": 1e-2, "dp": 5e-3}  # issue 2, acceptance 2
+# The run file's mesh and eight meshes 1–4 % apart (bench/dfg_convergence.py) gave
+# c_D ≤ 5.5e-6, c_L ≤ 5.0e-4, Δp ≤ 3.6e-3 (issue 2's bounds were 1e-3, 1e-2, 5e-3).
+TOL = {"c_D": 1e-5, "c_L": 1e-3, "dp": 5e-3}
 
 
-@pytest.fixture(scope="module")
-def dfg_run(tmp_path_factory):
-    """The shipped run file, with the mesh and output moved into a temporary folder."""
+def _run(tmp: str, **params) -> config.Run:
+    """The shipped run file with the mesh (``params`` overriding its own) and output in ``tmp``."""
     comm = MPI.COMM_WORLD
-    tmp = comm.bcast(str(tmp_path_factory.mktemp("dfg")) if comm.rank == 0 else None)
     run = config.load("runs/dfg_2d1.toml")
-    mesh = config.MeshSpec(Path(tmp) / "dfg.msh", run.mesh.build, run.mesh.params)
+    mesh = config.MeshSpec(Path(tmp) / "dfg.msh", run.mesh.build, {**run.mesh.params, **params})
     run = replace(run, mesh=mesh, output=Path(tmp) / "out")
     if comm.rank == 0:
         from valvepetsc import geometry
@@ -30,12 +30,37 @@ def dfg_run(tmp_path_factory):
     return run
 
 
-def test_dfg_2d1(dfg_run):
-    res = FlowSimulation(dfg_run, MPI.COMM_SELF, verbose=False).run()
+def _errors(run: config.Run) -> dict[str, float]:
+    res = FlowSimulation(run, MPI.COMM_SELF, verbose=False).run()
     errs = {k: abs(res[k] / v - 1) for k, v in REF.items()}
     print("DFG 2D-1", {k: res[k] for k in REF}, "rel. errors", errs)
+    return errs
+
+
+@pytest.fixture(scope="module")
+def dfg_run(tmp_path_factory):
+    """The shipped run file, with the mesh and output moved into a temporary folder."""
+    comm = MPI.COMM_WORLD
+    return _run(comm.bcast(str(tmp_path_factory.mktemp("dfg")) if comm.rank == 0 else None))
+
+
+def test_dfg_2d1(dfg_run):
+    errs = _errors(dfg_run)
     for k in REF:
-        assert errs[k] <= TOL[k], (k, res[k], errs[k])
+        assert errs[k] <= TOL[k], (k, errs[k])
+
+
+@pytest.mark.slow
+def test_dfg_2d1_lift_at_440k_unknowns(tmp_path):
+    """c_L to 1e-5 and c_D to 1e-7 at ≈ 440k unknowns (issue 9).
+
+    This mesh (2.2e-7, 1.1e-8) and eight meshes 1–4 % apart gave c_L ≤ 6.7e-6, c_D ≤ 2.5e-8;
+    the builder's grading 0.25 with (h, h_cyl) = (0.012, 0.0006), ≈ 460k unknowns, gave
+    up to 3.4e-5 and 4.7e-7 on nine such meshes (bench/dfg_convergence.py).
+    """
+    errs = _errors(_run(str(tmp_path), h=0.014, h_cyl=0.0012))
+    for k, tol in {"c_D": 1e-7, "c_L": 1e-5, "dp": TOL["dp"]}.items():
+        assert errs[k] <= tol, (k, errs[k])
 
 
 @pytest.mark.mpi
