@@ -289,5 +289,7 @@ def solve(assembler, x0: np.ndarray, options: Mapping[str, object] | None = None
     ctx.gather.destroy()
     PETSc.garbage_cleanup(comm)  # what petsc4py defers (the Python-owned PETSc objects of this solve)
     if reason < 0:
+        if reuse is not None:  # a failed factorisation would stay failed in the kept analysis
+            reuse.close()
         raise NewtonFailure(reason, its)
     return NewtonResult(x, its, np.array(history), timings, fields)

@@ -188,7 +188,7 @@ class FSISimulation:
                 raise ConfigError(f"{self.cfg.path}: solid: {e}") from None
             raise
 
-    def _system(self, am: AdaptedMesh, st: State, dt: float, t: float):
+    def _system(self, am: AdaptedMesh, st: State, dt: float, t: float, predict: bool = True):
         """Layout, terms and conditions of one step on M* (§4.5)."""
         cfg, mesh = self.cfg, am.mesh
         cc = cfg.cutcell
@@ -225,24 +225,26 @@ class FSISimulation:
         dofs = np.concatenate([vbc.dofs, sdofs, disabled])
         vals = np.concatenate([vbc.values(t), np.zeros(len(sdofs) + len(disabled))])
         assembler = Assembler(layout, terms, Dirichlet(dofs, vals))
-        # Newton's start: the last values extrapolated with their rates; λ^fsi (on this
-        # step's γ^f) and the fluid pressure start from zero: they enter the equations
-        # linearly with constant Jacobian columns, so no start changes Newton's iterates
+        # Newton's start: the last values, extrapolated with their rates unless ``predict``
+        # is false (a retried step); λ^fsi (on this step's γ^f) and the fluid pressure
+        # start from zero: they enter the equations linearly with constant Jacobian
+        # columns, so no start changes Newton's iterates
         x0 = np.zeros(layout.size)
-        x0[layout.field_slice("uf")] = _extrapolate(st.u, st.du, dt).ravel()
-        x0[layout.field_slice("us")] = _extrapolate(st.us, st.dus, dt)
+        x0[layout.field_slice("uf")] = _extrapolate(st.u, st.du if predict else None, dt).ravel()
+        x0[layout.field_slice("us")] = _extrapolate(st.us, st.dus if predict else None, dt)
         x0[layout.field_slice("ps")] = st.ps
-        x0[layout.field_slice("lc")] = _extrapolate(st.lc, st.dlc, dt)
+        x0[layout.field_slice("lc")] = _extrapolate(st.lc, st.dlc if predict else None, dt)
         x0[dofs] = vals
         return layout, fluid, solid, contact, coupling, chord, assembler, x0
 
-    def _try_step(self, dt: float) -> tuple[State, AdaptedMesh, dict]:
-        """One step from the current state; raises NewtonFailure / CutCellError."""
+    def _try_step(self, dt: float, predict: bool = True) -> tuple[State, AdaptedMesh, dict]:
+        """One step from the current state (Newton started from the extrapolated state if
+        ``predict``); raises NewtonFailure / CutCellError."""
         st, am = self.state, self.adapted
         t = st.t + dt
         ev0 = {k: _event_time(v) for k, v in LU_EVENTS.items()}
         t0 = perf_counter()
-        layout, fluid, solid, contact, coupling, chord, asm, x0 = self._system(am, st, dt, t)
+        layout, fluid, solid, contact, coupling, chord, asm, x0 = self._system(am, st, dt, t, predict)
         res = newton.solve(asm, x0, {**NEWTON, **self.cfg.petsc}, scales=self.scales, reuse=self.reuse)
         x = res.x
         us = x[layout.field_slice("us")].copy()
@@ -427,7 +429,7 @@ class FSISimulation:
             dt = dt0 if rest > dt0 * (1 - 1e-9) else rest
             for attempt in range(MAX_HALVINGS + 1):
                 try:
-                    nxt, new, q = self._try_step(dt)
+                    nxt, new, q = self._try_step(dt, predict=attempt == 0)  # a retry: no extrapolation
                     break
                 except SolidEscaped as e:
                     self._write_checkpoint()
