@@ -51,10 +51,10 @@ def main():
             sim = FlowSimulation(r, comm, verbose=False)
             t_setup = perf_counter() - t0
             t0 = perf_counter()
-            Assembler(sim.layout, [sim.fluid], sim.dirichlet)
+            Assembler(sim.layout, [sim.fluid], sim.dirichlet).system()  # the condensed pattern
             t_pattern = perf_counter() - t0
             before = {k: event_time(v) for k, v in EVENTS.items()}
-            res = newton.solve(sim.assembler, np.zeros(sim.layout.size), r.petsc)
+            res = newton.solve(sim.assembler, np.zeros(sim.layout.size), r.petsc, scales=sim.scales)
             after = {k: event_time(v) for k, v in EVENTS.items()}
             its = res.its
             per = {"assemble": res.timings["assemble"] / res.timings["n_assemble"],

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 from time import perf_counter
+from types import MappingProxyType
 
 from mpi4py import MPI
 
@@ -34,6 +35,13 @@ def load_mesh(run: Run, comm: MPI.Comm) -> TriMesh:
     return read_msh(path)
 
 
+#: Newton defaults of flow runs (over valvepetsc.petsc.DEFAULTS, under the run file's
+#: [petsc] table and the command line): the factorisation is kept once Newton's steps are
+#: below 1 % of the velocity (DFG 2D-1 at 460k unknowns: 6 iterations and 4 factorisations
+#: instead of 5 and 5, measured).
+NEWTON = MappingProxyType({"newton_reuse_contraction": 0.2, "newton_reuse_step": 0.01})
+
+
 class FlowSimulation:
     """Navier–Stokes on a fixed mesh (Eqs. 1–3): ``run()`` solves and reports.
 
@@ -56,6 +64,7 @@ class FlowSimulation:
         self.assembler = Assembler(self.layout, [self.fluid, *naturals], self.dirichlet)
         self.scales = residual_scales(self.mesh, run.fluid.rho, run.fluid.eta,
                                       velocity_scale(run.bcs, run.fluid.rho))  # Newton's stopping test
+        self.assembler.system()  # the pattern, once per mesh, at set-up
         self.out = Path(run.output)
         if run.post.forces:
             try:
@@ -102,7 +111,7 @@ class FlowSimulation:
         x = np.zeros(self.layout.size)
         t0 = perf_counter()
         if cfg.time.steady:
-            res = newton.solve(self.assembler, x, cfg.petsc, scales=self.scales)
+            res = newton.solve(self.assembler, x, {**NEWTON, **cfg.petsc}, scales=self.scales)
             x = res.x
             results = {"newton_its": res.its, **self.quantities(x)}
             self._write(series, 0.0, x)
@@ -135,7 +144,7 @@ class FlowSimulation:
             for term in self.naturals:
                 term.t = t
             self.dirichlet.values = self.bcs.values(t)
-            res = newton.solve(self.assembler, x, cfg.petsc, scales=self.scales)
+            res = newton.solve(self.assembler, x, {**NEWTON, **cfg.petsc}, scales=self.scales)
             x = res.x
             u_prev, u_now = u_now, self.fluid.velocity(x).copy()
             q = self.quantities(x)
