@@ -1,5 +1,8 @@
 """Experiment 5.1, short: the leaflet reaches the axis, contact holds without leakage;
-restart, serial = parallel, Newton failure handling (issue 5)."""
+restart, serial = parallel, Newton failure handling (issue 5).  The checks are made so
+that they can fail (issue 9): every field compared against its own scale, contact as
+complementarity, and the leakage measure shown to catch a leak while the valve is
+closed."""
 
 from dataclasses import replace
 from pathlib import Path
@@ -8,10 +11,17 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from valvepetsc import config
+from valvepetsc import config, timestepping
 from valvepetsc.timestepping import FSISimulation, StepFailure
 
-H_F = 0.02  # channel height (Table 1)
+H_F = 0.02  # channel height (Table 1): the scale of positions
+U_MAX = 0.2  # inflow amplitude u_max (Table 2): the scale of velocities
+# Leakage / inflow on a closed step.  Measured on the production settings: at most
+# 6.1e-3 over the first contact (at the step contact starts, 2.4e-3 after it) and
+# 2.2e-3 over the 4 steps restarted from the closed checkpoint; with a 1 mm hole in
+# γ^f at least 4.2e-2 (test_leak_while_closed_is_caught).  0.01 is 1.6× the first and
+# 4× below the second.
+LEAK_BOUND = 0.01
 
 
 def slab_run(tmp, **changes):
@@ -37,24 +47,79 @@ def time(run, t_end):
     return replace(run.time, t_end=t_end)
 
 
+def _record_contact(sim):
+    """Make ``sim`` keep (λ, δ, active) of every accepted step (``ContactTerm.state`` at
+    the converged Newton solution); returns the list it appends to."""
+    states = []
+    try_step = sim._try_step
+
+    def step(dt):
+        out = try_step(dt)  # a step that raises is not accepted: nothing recorded
+        states.append(sim.last["contact"].state(sim.last["x"]))
+        return out
+
+    sim._try_step = step
+    return states
+
+
 @pytest.fixture(scope="module")
 def first_contact(tmp):
-    """65 steps of the coupled run (contact starts near t = 0.047 s)."""
+    """65 steps of the coupled run (contact starts near t = 0.045 s and holds to the end:
+    its checkpoint, ``c/out/checkpoint.h5``, is a closed valve).  Rows of the history,
+    each with ``contact`` = (λ, δ, active) of all γ^c nodes."""
     run = slab_run(Path(tmp) / "c")
-    run = replace(run, time=time(run, 0.065))
-    return FSISimulation(run, MPI.COMM_SELF, verbose=False).run()
+    sim = FSISimulation(replace(run, time=time(run, 0.065)), MPI.COMM_SELF, verbose=False)
+    states = _record_contact(sim)
+    rows = sim.run()
+    assert len(states) == len(rows)
+    return [{**r, "contact": s} for r, s in zip(rows, states)]
+
+
+def closed_checkpoint(tmp, rows) -> Path:
+    """The first-contact run's final checkpoint, after checking that its valve is closed."""
+    assert rows[-1]["contact_active"] > 0, "the first-contact run ends open"
+    return Path(tmp) / "c" / "out" / "checkpoint.h5"
 
 
 def test_tip_reaches_axis_without_penetration(first_contact):
+    """Contact happens, without Δt halvings or long Newton solves, and the contact state
+    of every step satisfies the complementarity of Eq. 15 (§4.3):
+
+    - δ ≥ −1e-12 H^f at every γ^c node: the active row c δ = 0 is solved to Newton's
+      tolerance (snes_atol = 1e-12 G L, c = G, L ≈ H^f) and for a straight wall it is
+      linear, so δ is exact to round-off (measured ≥ −1.3e-24 m);
+    - λ ≥ −1e-12 λ_max on the active set (compression only);
+    - |λ| ≤ 1e-12 λ_max off the active set: the inactive row λ = 0 is linear, hence
+      exact to LU round-off (measured: exactly 0);
+    - |λ δ| ≤ 1e-12 λ_max H^f at every node: λ_max H^f is the product of the largest
+      contact force and a gap the size of the channel (measured ≤ 4e-25 N).
+
+    λ_max is the largest λ over the run (> 0: contact must happen).  A contact force
+    ≥ 0 alone would follow from the active-set rule λ − c δ ≥ 0 once δ ≈ 0; these also
+    catch a force at a distance and a force on a free node.
+    """
     rows = first_contact
     active = np.array([r["contact_active"] for r in rows]) > 0
     assert active.any(), "the tip never touched the axis"
     assert all(r["dt"] == pytest.approx(1e-3) for r in rows), "Newton needed a smaller step"
-    gap = np.array([r["gap_min"] for r in rows])
+    lam_max = max(float(r["contact"][0].max()) for r in rows)
+    assert lam_max > 0
+    worst = {"gap": 0.0, "lam_on": 0.0, "lam_off": 0.0, "lam_gap": 0.0}
+    for r in rows:
+        lam, delta, on = r["contact"]
+        assert r["contact_active"] == on.sum()  # the history counts the same set
+        worst["gap"] = min(worst["gap"], float(delta.min()))
+        worst["lam_on"] = min(worst["lam_on"], float(lam[on].min(initial=0.0)))
+        worst["lam_off"] = max(worst["lam_off"], float(np.abs(lam[~on]).max(initial=0.0)))
+        worst["lam_gap"] = max(worst["lam_gap"], float(np.abs(lam * delta).max()))
     print(f"first contact at t = {rows[int(np.argmax(active))]['t']:.3f} s, "
-          f"min gap {gap.min():.3e} m, max Newton its {max(r['newton_its'] for r in rows)}")
-    assert gap.min() >= -1e-6 * H_F
-    assert all(r["contact_force"] >= 0 for r in rows)
+          f"max Newton its {max(r['newton_its'] for r in rows)}, λ_max {lam_max:.3e} N/m; "
+          f"min δ {worst['gap']:.1e} m, min λ on the active set {worst['lam_on']:.1e}, "
+          f"max |λ| off it {worst['lam_off']:.1e}, max |λ δ| {worst['lam_gap']:.1e}")
+    assert worst["gap"] >= -1e-12 * H_F
+    assert worst["lam_on"] >= -1e-12 * lam_max
+    assert worst["lam_off"] <= 1e-12 * lam_max
+    assert worst["lam_gap"] <= 1e-12 * lam_max * H_F
     assert max(r["newton_its"] for r in rows) <= 8
 
 
@@ -62,40 +127,148 @@ def leak_ratio(rows, mask):
     return np.array([abs(r["leak"]) / abs(r["q_in"]) for r, m in zip(rows, mask) if m])
 
 
+def _closed(rows):
+    return np.array([r["contact_active"] > 0 for r in rows])
+
+
 def test_no_leakage_while_closed(first_contact, tmp):
+    """|leak| / inflow ≤ LEAK_BOUND on every closed step of the first contact (leak =
+    section flux − volume rate swept by γ^s, ``FSISimulation._swept``); an uncoupled run
+    over the first steps reads a leak of at least half the inflow (the measure sees an
+    absent coupling; with the valve open)."""
     rows = first_contact
-    active = np.array([r["contact_active"] > 0 for r in rows])
-    ratio = leak_ratio(rows, active)
-    print(f"leakage / inflow while in contact: max {ratio.max():.2e}, mean {ratio.mean():.2e}")
-    assert ratio.max() <= 0.01
-    # the same measure on an uncoupled run over the same window must fail: the test can fail
+    ratio = leak_ratio(rows, _closed(rows))
+    print(f"leakage / inflow while in contact: max {ratio.max():.2e}, mean {ratio.mean():.2e} "
+          f"over {len(ratio)} steps")
+    assert ratio.max() <= LEAK_BOUND
     run = slab_run(Path(tmp) / "u", cutcell=config.CutCell(coupling=False))
     run = replace(run, time=time(run, 0.003))
     loose = FSISimulation(run, MPI.COMM_SELF, verbose=False).run()
     assert leak_ratio(loose, [True] * len(loose)).min() > 0.5
 
 
+def _hole(lo: float, hi: float):
+    """``coupling_terms`` with λ^fsi set to zero on the γ^f edges whose mid curve
+    parameter σ lies in [lo, hi): the Eq. 18 switch (used on walls) applied to a piece
+    of the leaflet, so the fluid no longer sees the solid there — a hole in γ^f."""
+    coupling_terms = timestepping.coupling_terms
+
+    def holed(coupling, layout, fluid_dirichlet):
+        terms, disabled = coupling_terms(coupling, layout, fluid_dirichlet)
+        sigma = 0.5 * (coupling.sigma[:-1] + coupling.sigma[1:])
+        edges = np.flatnonzero((sigma >= lo) & (sigma < hi))
+        assert len(edges), "the hole misses γ^f"
+        line = terms[0]  # the γ^f elements: dofs (uf, us, then the edge's 4 λ dofs)
+        return terms, np.union1d(disabled, line.dofs[edges, -4:].ravel()).astype(np.int64)
+
+    return holed
+
+
+def test_leak_while_closed_is_caught(first_contact, tmp, monkeypatch):
+    """Restarted from the closed checkpoint (step 65, in contact since step 45), 4 steps:
+
+    (a) production settings: every step closed, |leak| / inflow ≤ LEAK_BOUND (measured
+        ≤ 2.2e-3);
+    (b) the coupling broken on one of the 20 solid segments of γ^s (σ ∈ [9, 10), mid
+        leaflet, ≈ 1.1 mm of 21.5 mm): the valve stays closed (contact on every step)
+        and every closed step reads |leak| / inflow > LEAK_BOUND (measured 4.2e-2 …
+        1.1e-1).
+
+    Why not ``coupling = false``: the quasi-static leaflet then carries no load and
+    springs back to its reference shape in one step (measured: tip at (9, 0.1) cm, no
+    contact), so no closed step is left to measure.  ``ends = "cut"`` with
+    ``free_end = false`` is the production run here (the tip lies on the wall: no free
+    end; measured identical leaks)."""
+    ck = closed_checkpoint(tmp, first_contact)
+    t0, n = first_contact[-1]["t"], 4
+
+    def restart(name):
+        run = slab_run(Path(tmp) / name, checkpoint=config.Checkpoint(every=1000, restart=ck))
+        return FSISimulation(replace(run, time=time(run, t0 + n * 1e-3)), MPI.COMM_SELF,
+                             verbose=False).run()
+
+    good = restart("closed")
+    monkeypatch.setattr(timestepping, "coupling_terms", _hole(9.0, 10.0))
+    holed = restart("holed")
+    for rows in (good, holed):
+        assert len(rows) == n and _closed(rows).all(), "the valve opened"
+    ok, leak = leak_ratio(good, _closed(good)), leak_ratio(holed, _closed(holed))
+    print(f"closed, restarted: leakage / inflow max {ok.max():.2e}; with a hole in γ^f "
+          f"min {leak.min():.2e}, max {leak.max():.2e}")
+    assert ok.max() <= LEAK_BOUND
+    assert leak.min() > LEAK_BOUND
+
+
 def _state(sim):
+    """The state a checkpoint stores, as one vector (for bit-for-bit comparisons)."""
     s = sim.state
     return np.concatenate([s.xs.ravel(), s.us, s.ps, s.lc, s.u.ravel(), s.u_grid.ravel()])
 
 
-def test_restart_reproduces_uninterrupted_run(tmp):
-    k = 4
-    run = slab_run(Path(tmp) / "r1", checkpoint=config.Checkpoint(every=k))
-    run = replace(run, time=time(run, 2 * k * 1e-3))
-    whole = FSISimulation(run, MPI.COMM_SELF, verbose=False)
+#: Scale of each compared field where it has a physical one: positions H^f, velocities
+#: u_max.  The pressures and multipliers (pf, ps, lf, lc) are compared against their own
+#: range (max − min) in the reference run: measured 4e3–3e5 Pa for the solid pressure, 5e2
+#: Pa for the fluid pressure, 75–590 Pa for λ^fsi, 0.7 N/m for λ^c in contact and 0 before
+#: it (a range of 0 asks for exact equality: no contact in one run, contact in the other,
+#: must fail).
+SCALES = {"xs": H_F, "u_mapped": U_MAX, "u_grid": U_MAX, "uf": U_MAX, "us": U_MAX}
+
+
+def _fields(sim) -> dict:
+    """Every field a step leaves, flat: the state the next step starts from (xⁿ⁺¹, the
+    velocity and the grid velocity mapped to M**) and the six fields of the last Newton
+    solution (§4.5: uf pf us ps lf lc)."""
+    s, last = sim.state, sim.last
+    lay, x = last["layout"], last["x"]
+    out = {"xs": s.xs, "u_mapped": s.u, "u_grid": s.u_grid}
+    out.update({k: x[lay.field_slice(k)] for k in ("uf", "pf", "us", "ps", "lf", "lc")})
+    return {k: np.asarray(v, dtype=np.float64).ravel() for k, v in out.items()}
+
+
+def _field_errors(ref: dict, other: dict) -> dict:
+    """max |other − ref| over each field, divided by its scale (SCALES, else the range of
+    ``ref``'s field; a zero range gives 0 for equal fields and inf otherwise)."""
+    assert ref.keys() == other.keys()
+    err = {}
+    for k, a in ref.items():
+        b = other[k]
+        assert a.shape == b.shape, f"{k}: {a.shape} vs {b.shape}"
+        d = float(np.max(np.abs(a - b), initial=0.0))
+        s = SCALES.get(k, float(np.ptp(a)) if a.size else 0.0)
+        err[k] = d / s if s > 0 else (0.0 if d == 0 else np.inf)
+    return err
+
+
+def _say(label, err):
+    print(f"{label}: max |difference| / scale per field: "
+          + ", ".join(f"{k} {v:.1e}" for k, v in err.items()))
+
+
+@pytest.mark.parametrize("start", ["rest", "closed"])
+def test_restart_reproduces_uninterrupted_run(tmp, request, start):
+    """A run interrupted after k steps and resumed from its checkpoint equals the run
+    that went through, in every field to 1e-10 of its scale (SCALES; positions to
+    2e-12 m).  A restart reads back the float64 state it wrote, so both take the same
+    steps (measured: bit-identical in every field).  From rest (k = 4, no contact yet)
+    and from the closed checkpoint (k = 2, λ^c ≠ 0)."""
+    t0, src, k = 0.0, None, 4
+    if start == "closed":
+        rows = request.getfixturevalue("first_contact")
+        t0, src, k = rows[-1]["t"], closed_checkpoint(tmp, rows), 2
+
+    def sim(name, restart):
+        run = slab_run(Path(tmp) / f"{name}_{start}", checkpoint=config.Checkpoint(every=k, restart=restart))
+        return FSISimulation(replace(run, time=time(run, t0 + 2 * k * 1e-3)), MPI.COMM_SELF, verbose=False)
+
+    whole = sim("r1", src)
     whole.run()
-    half = slab_run(Path(tmp) / "r2", checkpoint=config.Checkpoint(every=k))
-    half = replace(half, time=time(half, 2 * k * 1e-3))
-    FSISimulation(half, MPI.COMM_SELF, verbose=False).run(k)
-    resumed = replace(half, checkpoint=config.Checkpoint(every=k, restart=Path(tmp) / "r2" / "out" / "checkpoint.h5"))
-    sim = FSISimulation(resumed, MPI.COMM_SELF, verbose=False)
-    assert sim.state.step == k
-    sim.run()
-    a, b = _state(whole), _state(sim)
-    assert a.shape == b.shape
-    assert np.max(np.abs(a - b)) <= 1e-10 * np.max(np.abs(a))
+    sim("r2", src).run(k)
+    resumed = sim("r2", Path(tmp) / f"r2_{start}" / "out" / "checkpoint.h5")
+    assert resumed.state.step == whole.state.step - k
+    resumed.run()
+    err = _field_errors(_fields(whole), _fields(resumed))
+    _say(f"restart from {start}", err)
+    assert all(e <= 1e-10 for e in err.values()), err
 
 
 def test_newton_failure_stops_cleanly(tmp):
@@ -114,15 +287,59 @@ def test_step_retried_with_smaller_dt(tmp):
     assert rows[0]["dt"] < 0.02  # the first attempt failed, a halved step went through
 
 
-@pytest.mark.mpi
-def test_parallel_equals_serial(tmp):
-    run = slab_run(Path(tmp) / "p")
-    run = replace(run, time=time(run, 0.004))
+def _parallel_vs_serial(tmp, name: str, t_end: float, restart: Path | None = None) -> dict:
+    """Per-field errors (``_field_errors``) of a run under COMM_WORLD against a COMM_SELF
+    run of the same file on each rank.  Collective."""
+    run = slab_run(Path(tmp) / name, checkpoint=config.Checkpoint(every=1000, restart=restart))
+    run = replace(run, time=time(run, t_end))
     par = FSISimulation(run, MPI.COMM_WORLD, verbose=False)
     par.run()
-    ser_run = replace(run, output=Path(tmp) / f"s{MPI.COMM_WORLD.rank}")
-    ser = FSISimulation(ser_run, MPI.COMM_SELF, verbose=False)
+    ser = FSISimulation(replace(run, output=Path(tmp) / f"{name}_s{MPI.COMM_WORLD.rank}"),
+                        MPI.COMM_SELF, verbose=False)
     ser.run()
-    a, b = _state(par), _state(ser)
-    print(f"serial vs parallel after 4 steps: max |difference| / max |state| = {np.max(np.abs(a - b)) / np.max(np.abs(b)):.2e}")
-    assert np.max(np.abs(a - b)) <= 1e-8 * np.max(np.abs(b))
+    return _field_errors(_fields(ser), _fields(par))
+
+
+#: Fields whose round-off floor at rest lies above 1e-8 of their range: serial runs that
+#: differ only in MUMPS's ordering (-mat_mumps_icntl_7 6) differ after 4 steps by 1.0e-8
+#: (fluid pressure) and 1.0e-7 (λ^fsi) of the range (measured; the Newton residual stalls
+#: at ~2.5e-9 after 2 iterations, more iterations do not lower it).  λ^fsi (~50 Pa there)
+#: balances solid stresses of ~1e3 Pa, so it inherits their round-off.  Both are compared
+#: in contact instead (test_parallel_equals_serial_in_contact).
+ROUND_OFF_AT_REST = ("pf", "lf")
+
+
+@pytest.mark.mpi
+def test_parallel_equals_serial(tmp):
+    """4 steps from rest under ``mpirun -n 2`` equal a COMM_SELF run to 1e-8 of each
+    field's scale (SCALES) in every field but ROUND_OFF_AT_REST (measured: ≤ 1.2e-9, the
+    mapped velocity; positions 1.7e-13, i.e. 3e-15 m; λ^c = 0 in both)."""
+    err = _parallel_vs_serial(tmp, "p", 0.004)
+    _say("serial vs parallel after 4 steps from rest", err)
+    held = {k: v for k, v in err.items() if k not in ROUND_OFF_AT_REST}
+    assert all(e <= 1e-8 for e in held.values()), held
+
+
+@pytest.fixture(scope="module")
+def closed_checkpoint_mpi(tmp):
+    """The first-contact run (65 steps, COMM_SELF) on rank 0 only, its closed checkpoint
+    shared with every rank.  Collective."""
+    comm = MPI.COMM_WORLD
+    path = None
+    if comm.rank == 0:
+        run = slab_run(Path(tmp) / "cm")
+        rows = FSISimulation(replace(run, time=time(run, 0.065)), MPI.COMM_SELF, verbose=False).run()
+        assert rows[-1]["contact_active"] > 0, "the first-contact run ends open"
+        path = (str(Path(tmp) / "cm" / "out" / "checkpoint.h5"), rows[-1]["t"])
+    return comm.bcast(path)
+
+
+@pytest.mark.mpi
+def test_parallel_equals_serial_in_contact(tmp, closed_checkpoint_mpi):
+    """3 steps under ``mpirun -n 2`` from the closed checkpoint (λ^c ≠ 0) equal a
+    COMM_SELF run to 1e-8 of each field's scale (SCALES) in every field (measured:
+    ≤ 3.5e-12, λ^fsi)."""
+    path, t0 = closed_checkpoint_mpi
+    err = _parallel_vs_serial(tmp, "pc", t0 + 3e-3, restart=Path(path))
+    _say("serial vs parallel after 3 steps in contact", err)
+    assert all(e <= 1e-8 for e in err.values()), err
