@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from valvepetsc.ale import ale_map, auxiliary_mesh
-from valvepetsc.cutcell import CutCellError, adapt
+from valvepetsc.cutcell import CutCellError, Curve, adapt
 from valvepetsc.cutcell.locate import Locator
 from valvepetsc.cutcell.testing import closed_curve, open_curve, rect_mesh
 from valvepetsc.fem.elements import p2plus
@@ -99,6 +99,74 @@ def test_grid_velocity_is_displacement_rule_of_fig5():
     d = np.einsum("nk,nkd->nd", phi2, disp[cell])
     assert np.abs(u_grid * DT - d).max() <= 1e-12
     assert phi.shape == (len(x), 7)
+
+
+TH = 0.03  # rotation angle (rad) about the domain centre
+
+
+def translation(x):
+    return np.broadcast_to([0.008, 0.005], x.shape).copy()
+
+
+def rotation(x):
+    c = np.array([0.5, 0.5])
+    R = np.array([[np.cos(TH), -np.sin(TH)], [np.sin(TH), np.cos(TH)]])
+    return (x - c) @ R.T + c - x
+
+
+def _gamma_f_motion(c_old, motion, curved):
+    """γ^s moved by the displacement field ``motion`` (its nodes and the γ^f nodes of M*,
+    ends as mesh vertices as in the FSI runs): at every γ^f node x of M**, the relative
+    error max |u_grid Δt − v(X_A)| / max |v| with X_A = x − u_grid Δt where the node came
+    from, and max dist(X_A, γ^s at tⁿ)."""
+    c_new = Curve(c_old.nodes + motion(c_old.nodes), closed=c_old.closed)
+    old = adapt(BASE, c_old, 0.2, curved=curved, ends="vertex")
+    new = adapt(BASE, c_new, 0.2, curved=curved, ends="vertex")
+    x_old = old.mesh.node_coords()
+    _, u_grid = ale_map(old, np.zeros((len(x_old), 2)), DT, new, gamma_velocity=motion(x_old) / DT)
+    g = new.gamma_f_nodes()
+    d = u_grid[g] * DT
+    X_A = new.mesh.node_coords()[g] - d
+    scale = np.linalg.norm(motion(c_old.nodes), axis=1).max()
+    err = np.linalg.norm(d - motion(X_A), axis=1).max() / scale
+    _, _, p = c_old.closest_point(X_A)
+    return err, np.linalg.norm(X_A - p, axis=1).max()
+
+
+@pytest.mark.parametrize("motion", [translation, rotation], ids=["translation", "rotation"])
+def test_grid_velocity_on_gamma_f_is_the_solid_motion(motion):
+    """A straight γ^s moved rigidly: every γ^f node of M** came from a point X_A of γ^s at
+    tⁿ, and u_grid Δt there is the solid's motion v(X_A), to round-off (§4.6, Fig. 5).
+
+    Exact here: γ^f of M* consists of straight pieces of the line, the auxiliary mesh
+    moves their vertices and midside nodes by the affine v, so its γ^f is the moved
+    line, on which the P2 displacement is v itself; the γ^f nodes of M** lie on that
+    line, inside it (the ends are vertices that move with the curve).  Bounds: 1e-12 of
+    max |v| and 1e-12 of the unit domain, for the round-off of locating the nodes
+    (measured ≤ 3.8e-14 and 2.3e-16)."""
+    line = open_curve((0.15, 0.35), (0.85, 0.6), 0.0, 1, 16)
+    for curved in (False, True):
+        err, off = _gamma_f_motion(line, motion, curved)
+        print(f"\nstraight γ^s, {motion.__name__}, curved={curved}: |u_grid Δt - v(X_A)| / |v| "
+              f"= {err:.1e}, dist(X_A, γ^s) = {off:.1e}")
+        assert err <= 1e-12
+        assert off <= 1e-12
+
+
+@pytest.mark.parametrize("motion", [translation, rotation], ids=["translation", "rotation"])
+def test_grid_velocity_on_curved_gamma_f_is_the_solid_motion_to_the_geometry_error(motion):
+    """The same for the curved γ^s of the other tests (curved cells, as in the FSI runs):
+    now γ^f of M* moved by v and γ^f of M** are two different P2 approximations of the
+    moved curve (vertices on it, midside nodes projected onto it), so a γ^f node of M**
+    can lie off the auxiliary γ^f and pick up some of the neighbouring cells' smoothed
+    displacement.  Measured |u_grid Δt − v(X_A)| / max |v| = 8.8e-5 (translation) and
+    1.6e-4 (rotation); the bound 1e-3 leaves a factor 6 and is 10× below the error of a
+    grid velocity off by 1 %."""
+    wavy = open_curve((0.15, 0.35), (0.85, 0.6), 0.07, 1, 16)
+    err, off = _gamma_f_motion(wavy, motion, True)
+    print(f"\ncurved γ^s, {motion.__name__}: |u_grid Δt - v(X_A)| / |v| = {err:.1e}, "
+          f"dist(X_A, γ^s) = {off:.1e}")
+    assert err <= 1e-3
 
 
 def test_mapping_is_fast_enough_to_call_twice_per_step():
