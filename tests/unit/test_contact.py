@@ -65,10 +65,12 @@ def test_contact_patch_block_on_a_flat_wall():
     trib[1::2] += 4 * h / 6
     err = np.abs(lam[order] / (p * trib) - 1).max()
     print(f"\ncontact patch: {st.its} Newton its, max |λ/(p ℓ) - 1| = {err:.1e}, "
-          f"max penetration {max(0.0, -delta.min()):.1e}, history {st.history}")
+          f"max |δ| {np.abs(delta).max():.1e}, history {st.history}")
     assert np.all(lam - G * delta >= 0)  # all active
     assert err < 1e-8
-    assert -delta.min() <= 1e-10 * W
+    # complementarity: every node active, so δ = 0 there (the active row c δ = 0 is
+    # linear for a line: round-off, measured 6e-26 W), not merely δ ≥ 0
+    assert np.abs(delta).max() <= 1e-10 * W
     # the homogeneous state: stretch s with s² − s⁻² = p/G (σ_xx = 0, σ_yy = −p)
     s = np.sqrt((p / G + np.sqrt((p / G) ** 2 + 4)) / 2)
     assert xb[-1, 0] == pytest.approx(s * W, rel=1e-12)
