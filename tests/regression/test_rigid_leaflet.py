@@ -74,3 +74,40 @@ def test_pressure_jump_near_its_limit(coarse):
     print("dp", dp, "limit", DP_LIMIT, "relative", dp / DP_LIMIT - 1)
     # measured +1.1 %; without the inlet-corner refinement (h_inlet = 3.6 mm) −4.3 %
     assert dp == pytest.approx(DP_LIMIT, rel=2e-2)
+
+
+def _shifted_runs(tmp, ends: str, h: float = 6e-4, n: int = 3, steps: int = 4):
+    """The FSI rigid leaflet (``runs/rigid_leaflet.toml``) on an ``h`` mesh, moved as a whole
+    by k h / n in x (probes with it), ``steps`` steps of Δt = 2 s: (Δp, F_x) per shift."""
+    from valvepetsc.timestepping import FSISimulation
+
+    run = config.load("runs/rigid_leaflet.toml")
+    mesh = replace(run.mesh, file=tmp / "m.msh", params={**run.mesh.params, "h": h})
+    out = []
+    for k in range(n):
+        dx = k * h / n
+        r = replace(run, mesh=mesh, output=tmp / f"{ends}{k}", cutcell=replace(run.cutcell, ends=ends),
+                    time=replace(run.time, t_end=steps * run.time.dt),
+                    solid=replace(run.solid, attach=(run.solid.attach[0] + dx, run.solid.attach[1]),
+                                  tip=(run.solid.tip[0] + dx, run.solid.tip[1])),
+                    probes={k_: (p[0] + dx, p[1]) for k_, p in run.probes.items()})
+        last = FSISimulation(r, MPI.COMM_SELF, verbose=False).run()[-1]
+        out.append((last["dp"], last["F_x"]))
+    return np.array(out)
+
+
+def spread(a: np.ndarray) -> np.ndarray:
+    """(max − min) / mean of each column."""
+    return np.ptp(a, axis=0) / a.mean(axis=0)
+
+
+def test_loads_independent_of_the_leaflets_place(tmp_path):
+    """Issue 9: Δp and the leaflet force F_x within 3 % when the leaflet moves by a third
+    and two thirds of an element (0.6 mm mesh, about 1.7 elements across the 1 mm gap;
+    measured 1.8 % and 1.6 %).  The paper's cut (ends = "cut": an uncoupled last piece
+    at the tip) scatters by 35 % on the same runs: the measure can tell."""
+    vertex = spread(_shifted_runs(tmp_path, "vertex"))
+    cut = spread(_shifted_runs(tmp_path, "cut"))
+    print(f"spread of (dp, F_x): tip as a vertex {vertex}, paper's cut {cut}")
+    assert np.all(vertex <= 0.03)
+    assert np.all(cut > 0.1)
