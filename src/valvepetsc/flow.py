@@ -3,6 +3,7 @@ conditions of a run file, drag/lift/Δp as the DFG benchmark defines them."""
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 from time import perf_counter
@@ -20,13 +21,23 @@ from valvepetsc.mesh import MeshError, TriMesh, read_msh
 
 
 def load_mesh(run: Run, comm: MPI.Comm) -> TriMesh:
-    """Read the run's mesh, building it first (rank 0) if the run says how."""
+    """Read the run's mesh, building it first (rank 0) if the run says how.
+
+    A built mesh has a sidecar ``<file>.build.json`` with its builder and parameters; the
+    mesh is built again when they differ from the run's (no stale mesh after a change of
+    ``[mesh] params``) or when the geometry code changed.
+    """
     path = run.mesh.file
-    if not path.is_file() and run.mesh.build:
+    if run.mesh.build:
         from valvepetsc import geometry
 
-        if comm.rank == 0:
-            geometry.build(run.mesh.build, path, **dict(run.mesh.params))
+        recipe = {"build": run.mesh.build, "params": dict(run.mesh.params),
+                  "builder": geometry.fingerprint()}
+        side = path.with_name(path.name + ".build.json")
+        if comm.rank == 0 and not (path.is_file() and side.is_file()
+                                   and json.loads(side.read_text()) == recipe):
+            geometry.build(run.mesh.build, path, **recipe["params"])
+            side.write_text(json.dumps(recipe))
         comm.Barrier()
     if not path.is_file():
         raise ConfigError(f"{run.path}: mesh file not found: {path}")

@@ -240,6 +240,7 @@ def slab(
     h_zone: float = 1.25e-3,
     h_far: float = 4.0e-3,
     transition: float = 0.02,
+    h_inlet: float = 1.0e-4,
 ) -> Path:
     """Write the fluid channel of the slab experiment (§5.1, Fig. 7, Table 1).
 
@@ -252,7 +253,11 @@ def slab(
     outlet" and 3402 triangles; the defaults (size 1.2 mm over x ∈ x_a + ``zone``,
     growing linearly to 4 mm within ``transition``) give 3396 nearly isotropic
     triangles; the undeformed leaflet crosses 35 base edges, in line with the paper's
-    26–40 coupling elements after the cut (ε̂ = 0.2).
+    26–40 coupling elements after the cut (ε̂ = 0.2).  At the inlet's wall corner the
+    plug inflow meets the no-slip wall, whose value the corner node takes: the inflow
+    misses u h_c / 6 on the corner edge of size h_c (3.3 % of it with 4 mm, so Δp a few
+    % low and mesh-dependent); that corner is refined to ``h_inlet`` (0.1 mm: 0.1 %),
+    growing to ``h_far`` within 1 cm, 72 more triangles (3468).
 
     Parameters
     ----------
@@ -261,6 +266,7 @@ def slab(
     zone : fine zone as offsets from ``x_a`` [m]; it covers the leaflet's sweep.
     h_zone, h_far, transition : element sizes in and far from the zone and the length
         of the linear growth between them [m].
+    h_inlet : element size at the inlet's wall corner [m].
 
     Returns
     -------
@@ -270,7 +276,8 @@ def slab(
     """
     with _session("slab"):
         return _channel(path, 0.40, 0.02, (x_a + zone[0], x_a + zone[1]),
-                        _ChannelSizes(h_zone, h_far, transition))
+                        _ChannelSizes(h_zone, h_far, transition),
+                        spots=(_Spot((0.0, 0.02), h_inlet, h_far, 0.01),))
 
 
 # Mitral meshes of §5.2 (Fig. 11): name → (sizes, whether the axis has a thin layer).
@@ -454,6 +461,14 @@ CASES: MappingProxyType[str, Callable[..., Path]] = MappingProxyType({
     "channel_plate": channel_plate,
 })
 """Named base meshes: name → builder ``f(path, **kw)``."""
+
+
+def fingerprint() -> str:
+    """A hash of this module's source, recorded beside a built mesh so that a mesh made by
+    another version of the builders is built again."""
+    import hashlib
+
+    return hashlib.sha1(Path(__file__).read_bytes()).hexdigest()[:12]
 
 
 def build(name: str, path: PathLike, **kw) -> Path:

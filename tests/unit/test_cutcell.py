@@ -502,7 +502,9 @@ def test_curve_along_a_wall_uses_wall_edges():
 
 
 def test_slab_counts_5_1():
-    """§5.1 base mesh, straight leaflet, ε̂ = 0.2: 3424–3472 triangles, 26–40 coupling edges."""
+    """§5.1 base mesh, straight leaflet, ε̂ = 0.2: the paper's 3402 base triangles become
+    3424–3472 (the cut adds 22–70), 26–40 coupling edges.  (Our base has 72 more at the
+    inlet's wall corner, far from the leaflet: ``geometry.slab``.)"""
     pytest.importorskip("gmsh")
     from valvepetsc.cutcell.figure import leaflet_curve, slab_base
 
@@ -510,7 +512,7 @@ def test_slab_counts_5_1():
     am = adapt(base, leaflet_curve(), 0.2)
     print(f"§5.1: base {base.nt}, adapted {am.n_triangles}, coupling {am.n_coupling_edges}, "
           f"min angle {min_angle(am.mesh):.1f}°")
-    assert 3424 <= am.n_triangles <= 3472
+    assert 22 <= am.n_triangles - base.nt <= 70
     assert 26 <= am.n_coupling_edges <= 40
     check_invariants(base, am, 0.2, smoothed=True)
     assert len(am.free_ends) == 1 and not am.free_ends[0].at_start

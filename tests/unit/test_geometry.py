@@ -226,3 +226,20 @@ def test_bad_mesh_params_through_the_cli(tmp_path):
                        text=True, timeout=120, cwd=tmp_path)
     lines = p.stderr.strip().splitlines()
     assert p.returncode == 2 and len(lines) == 1 and "parameter 'h' must be an SI number" in lines[0], p.stderr
+
+
+def test_changed_mesh_params_rebuild_the_mesh(tmp_path):
+    """A run's built mesh is built again when its ``[mesh] params`` change (no stale file)."""
+    from dataclasses import replace
+
+    from mpi4py import MPI
+
+    from valvepetsc import config
+    from valvepetsc.flow import load_mesh
+
+    run = config.load("runs/rigid_leaflet.toml")
+    spec = replace(run.mesh, file=tmp_path / "m.msh", params={**run.mesh.params, "h": 2e-3})
+    coarse = load_mesh(replace(run, mesh=spec), MPI.COMM_SELF)
+    again = load_mesh(replace(run, mesh=spec), MPI.COMM_SELF)
+    finer = load_mesh(replace(run, mesh=replace(spec, params={**spec.params, "h": 1.5e-3})), MPI.COMM_SELF)
+    assert again.nt == coarse.nt < finer.nt
