@@ -83,6 +83,9 @@ bench: install              ## where the time goes: fluid Newton iterations, FSI
 accuracy: install           ## rigid-leaflet benchmark (issue 9): position, convergence, body-fitted t -> 0 reference (ARGS="--quick")
 	$(PY) studies/accuracy.py $(ARGS)
 
+contact-study: install     ## 5.1 on 3 meshes and 3 leaflet places, 5.2 coarse+ on 3 places: contact times, peak dp (studies/contact.py)
+	$(PY) studies/contact.py $(ARGS)
+
 .PHONY: meshes
 meshes: $(VENV)/.pip-done  ## base fluid meshes (gmsh) → meshes/*.msh
 	$(PY) -m valvepetsc.geometry meshes dfg slab mitral_coarse mitral_coarse+ mitral_fine

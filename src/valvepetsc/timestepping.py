@@ -480,7 +480,9 @@ def summary(rows: list[dict], wall: float) -> dict:
            "coupling_min": int(min(r["coupling_edges"] for r in rows)),
            "coupling_max": int(max(r["coupling_edges"] for r in rows)),
            "dp_max": float(np.nanmax([r["dp"] for r in rows])),
-           "newton_its_mean": float(np.mean([r["newton_its"] for r in rows]))}
+           "newton_its_mean": float(np.mean([r["newton_its"] for r in rows])),
+           # steps retried with a smaller Δt (the last one may be short to land on t_end)
+           "halvings": int(np.sum(np.array([r["dt"] for r in rows[:-1]]) < 0.999 * max(r["dt"] for r in rows)))}
     if active.any():
         out["contact_first"] = float(t[active][0])
         out["contact_last"] = float(t[active][-1])

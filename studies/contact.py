@@ -1,0 +1,110 @@
+"""Contact timing and peak pressure of experiments 5.1 and 5.2 under mesh refinement and
+under shifts of the leaflet by fractions of an element (issue 9, acceptance 4).
+
+    .venv/bin/python studies/contact.py [--only 5.1|5.2] [--t-end T] [--levels 0,1,2]
+
+5.1 (``runs/slab_contact.toml``): the paper's base mesh and the base meshes refined 2× and
+4× (``geometry.slab`` sizes h_zone, h_far halved per level), the leaflet at its place, and
+on the paper's mesh the leaflet (attachment and tip) moved by +0.3 and +0.6 mm in x.
+5.2 (``runs/mitral_coarse+.toml``): the coarse+ mesh, the leaflet moved by 0, +0.3, +0.6 mm.
+Printed per run: contact intervals (first and last step with an active contact node, see
+the README), peak Δp, Newton iterations and Δt halvings; then the spreads.  Every run
+writes its own folder under ``out/contact_study/`` (history, summary); a finished run is
+not run again (delete its folder to redo it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import petsc4py
+
+petsc4py.init(sys.argv[:1])
+from mpi4py import MPI  # noqa: E402
+
+from valvepetsc import config  # noqa: E402
+from valvepetsc.timestepping import FSISimulation  # noqa: E402
+
+OUT = Path("out/contact_study")
+SHIFTS = (0.0, 3e-4, 6e-4)  # m, the issue's +0.3 and +0.6 mm
+
+
+def case(path: str, name: str, dx: float = 0.0, level: int = 0, t_end: float | None = None):
+    """The run file ``path`` with the leaflet moved by ``dx`` and the base mesh refined
+    ``level`` times (5.1's slab builder only)."""
+    run = config.load(path)
+    mesh = run.mesh
+    if level:
+        f = 0.5 ** level
+        params = {"h_zone": 1.25e-3 * f, "h_far": 4.0e-3 * f}
+        mesh = replace(mesh, file=OUT / "meshes" / f"slab_l{level}.msh", params=params)
+    s = run.solid
+    time = run.time if t_end is None else replace(run.time, t_end=t_end)
+    return replace(run, name=name, output=OUT / name, mesh=mesh, snapshots=(), time=time,
+                   solid=replace(s, attach=(s.attach[0] + dx, s.attach[1]), tip=(s.tip[0] + dx, s.tip[1])))
+
+
+def result(run) -> dict:
+    """Run (unless done) and read the summary."""
+    summary = run.output / "summary.json"
+    if not summary.is_file():
+        FSISimulation(run, MPI.COMM_WORLD, verbose=False).run()
+    s = json.loads(summary.read_text())
+    return {"name": run.name, "steps": s["steps"], "contact_starts": s.get("contact_starts", []),
+            "contact_ends": s.get("contact_ends", []), "dp_max": s["dp_max"],
+            "newton": s["newton_its_mean"], "halvings": s.get("halvings", 0), "wall_s": s["wall_time_s"]}
+
+
+def spread(rows: list[dict], title: str) -> None:
+    """Print the runs and the spread of their contact times and peak Δp."""
+    print(f"\n{title}")
+    print(f"{'run':>22} {'contact starts (s)':>26} {'ends (s)':>22} {'dp_max (Pa)':>12} {'Newton':>7} {'halved':>6}")
+    for r in rows:
+        print(f"{r['name']:>22} {str([round(t, 4) for t in r['contact_starts']]):>26} "
+              f"{str([round(t, 4) for t in r['contact_ends']]):>22} {r['dp_max']:12.2f} {r['newton']:7.2f} "
+              f"{r['halvings']:6d}")
+    n = min(len(r["contact_starts"]) for r in rows)
+    for k in range(n):
+        t = [r["contact_starts"][k] for r in rows]
+        print(f"  contact start {k + 1}: spread {1e3 * (max(t) - min(t)):.1f} ms")
+    n = min(len(r["contact_ends"]) for r in rows)
+    for k in range(n):
+        t = [r["contact_ends"][k] for r in rows]
+        print(f"  contact end {k + 1}: spread {1e3 * (max(t) - min(t)):.1f} ms")
+    dp = [r["dp_max"] for r in rows]
+    print(f"  peak dp: spread {(max(dp) - min(dp)) / (sum(dp) / len(dp)):.2%}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", choices=("5.1", "5.2"))
+    ap.add_argument("--t-end", type=float, default=None, help="stop the runs at this time [s]")
+    ap.add_argument("--levels", default="0,1,2", help="5.1 refinement levels to run")
+    a = ap.parse_args()
+    OUT.mkdir(parents=True, exist_ok=True)
+    report = {}
+    if a.only in (None, "5.1"):
+        shifts = [result(case("runs/slab_contact.toml", f"slab_dx{dx * 1e3:g}mm", dx, t_end=a.t_end))
+                  for dx in SHIFTS]
+        levels = [int(k) for k in a.levels.split(",")]
+        refined = [shifts[0] if k == 0 else
+                   result(case("runs/slab_contact.toml", f"slab_l{k}", level=k, t_end=a.t_end))
+                   for k in levels]
+        spread(shifts, "5.1, paper's mesh, leaflet moved by 0, +0.3, +0.6 mm")
+        spread(refined, f"5.1, base mesh refined {', '.join(str(2 ** k) + 'x' for k in levels)}")
+        report["5.1"] = {"shifts": shifts, "refined": refined}
+    if a.only in (None, "5.2"):
+        rows = [result(case("runs/mitral_coarse+.toml", f"mitral_coarse+_dx{dx * 1e3:g}mm", dx, t_end=a.t_end))
+                for dx in SHIFTS]
+        spread(rows, "5.2, coarse+ mesh, leaflet moved by 0, +0.3, +0.6 mm")
+        report["5.2"] = rows
+    if MPI.COMM_WORLD.rank == 0:
+        (OUT / "study.json").write_text(json.dumps(report, indent=1))
+
+
+if __name__ == "__main__":
+    main()
