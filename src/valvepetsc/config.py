@@ -252,7 +252,8 @@ class Contact:
     """Rigid contact of γ^c (the coupled side's nodes) with a straight fluid wall (§4.3)."""
 
     wall: str | None = None
-    scaling: float | None = None  # complementarity c, default G / (element length)
+    scaling: float | None = None  # complementarity c of Eq. 15's row, default G (moves no
+    # converged state, only Newton's path)
 
 
 @dataclass(frozen=True)
