@@ -18,6 +18,8 @@ from pathlib import Path, PurePosixPath
 from types import MappingProxyType
 from typing import Any, Mapping
 
+import numpy as np
+
 
 class ConfigError(ValueError):
     """A user mistake in a run file or on the command line (one line, no traceback)."""
@@ -110,7 +112,7 @@ def _kind_name(kind) -> str:
 # Profiles: named forms with parameters, never expressions.
 
 SPACE_FORMS = ("uniform", "parabolic")
-TIME_FORMS = ("constant", "sin", "ramp")
+TIME_FORMS = ("constant", "sin", "ramp", "table")
 
 
 @dataclass(frozen=True)
@@ -118,29 +120,73 @@ class Profile:
     """g(x, t) = amplitude · space(x) · time(t).
 
     space: ``uniform`` (1) or ``parabolic`` (4 s (1 − s) across the part, s ∈ [0, 1]
-    along its extent in y or x); time: ``constant``, ``sin`` (sin(2π t / period)) or
-    ``ramp`` (min(t / period, 1), or ½(1 − cos(π t / period)) smoothing).
+    along its extent in y or x); time: ``constant``, ``sin`` (sin(2π t / period)),
+    ``ramp`` (½(1 − cos(π min(t / period, 1)))) or ``table``: the factor interpolated
+    linearly in the (t [s], factor) pairs of ``table`` (a measured waveform), held at its
+    end values outside them, or repeated with period t_last − t_first if ``periodic``.
     """
 
     amplitude: float
     space: str = "uniform"
     time: str = "constant"
     period: float = 1.0
+    table: tuple[tuple[float, float], ...] = ()
+    periodic: bool = False
 
     def time_factor(self, t: float) -> float:
         if self.time == "sin":
             return math.sin(2.0 * math.pi * t / self.period)
         if self.time == "ramp":
             return 0.5 * (1.0 - math.cos(math.pi * min(t / self.period, 1.0)))
+        if self.time == "table":
+            ts, fs = zip(*self.table)
+            if self.periodic:
+                t = ts[0] + (t - ts[0]) % (ts[-1] - ts[0])
+            return float(np.interp(t, ts, fs))
         return 1.0
 
 
-def _profile(v: Any, dim: str, where: str) -> Profile:
+def _waveform(v: Any, root: Path, where: str) -> tuple[tuple[float, float], ...]:
+    """The (t, factor) pairs of a ``table`` profile: inline ``[[t, f], …]`` or a CSV file
+    next to the run file (two numeric columns; lines starting with ``#`` and a first line
+    that is not numeric are skipped)."""
+    if isinstance(v, str):
+        rel = PurePosixPath(v)
+        if rel.is_absolute() or ".." in rel.parts:
+            raise ConfigError(f"{where}: a table file must lie next to the run file, got '{v}'")
+        f = root / Path(*rel.parts)
+        if not f.is_file():
+            raise ConfigError(f"{where}: table file not found: {f}")
+        rows = []
+        for i, line in enumerate(f.read_text().splitlines()):
+            cells = [c.strip() for c in line.split(",")]
+            if not line.strip() or line.lstrip().startswith("#"):
+                continue
+            try:
+                rows.append([float(c) for c in cells])
+            except ValueError:
+                if rows:  # a header only before the data
+                    raise ConfigError(f"{f}:{i + 1}: expected two numbers 't, factor', got {line!r}") from None
+        v, where = rows, str(f)
+    if not isinstance(v, list) or len(v) < 2 or any(
+            not isinstance(r, list) or len(r) != 2 or not all(isinstance(c, (int, float)) and not isinstance(c, bool)
+                                                            and math.isfinite(c) for c in r) for r in v):
+        raise ConfigError(f"{where}: expected at least two [t, factor] pairs of numbers")
+    t = [float(r[0]) for r in v]
+    if any(b <= a for a, b in zip(t, t[1:])):
+        raise ConfigError(f"{where}: the times must increase strictly")
+    return tuple((float(a), float(b)) for a, b in v)
+
+
+def _profile(v: Any, dim: str, where: str, root: Path = Path(".")) -> Profile:
     if not isinstance(v, Mapping):
         return Profile(quantity(v, dim, where))
     t = _Table(v, where)
-    p = Profile(t.q("amplitude", dim), t.get("space", "uniform", str), t.get("time", "constant", str),
-                t.q("period", "time", 1.0, positive=True))
+    form = t.get("time", "constant", str)
+    table = _waveform(t.get("table"), root, f"{where}.table") if form == "table" else ()
+    p = Profile(t.q("amplitude", dim), t.get("space", "uniform", str), form,
+                t.q("period", "time", 1.0, positive=True), table,
+                t.get("periodic", False, bool) if form == "table" else False)
     t.done()
     if p.space not in SPACE_FORMS:
         raise ConfigError(f"{where}.space: unknown form '{p.space}' (use {', '.join(SPACE_FORMS)})")
@@ -350,7 +396,7 @@ def _safe_output(path: str, where: str) -> Path:
     return Path(*p.parts)
 
 
-def _bc(v: Any, where: str) -> BC:
+def _bc(v: Any, where: str, root: Path = Path(".")) -> BC:
     t = _Table(v, where)
     boundary = t.get("boundary", kind=str)
     kind = t.get("type", "velocity", str)
@@ -362,12 +408,12 @@ def _bc(v: Any, where: str) -> BC:
                 raise ConfigError(f"{where}: give 'u' or 'u1'/'u2', not both")
             u1 = u2 = t.get("u")
         bc = BC(boundary, kind,
-                None if u1 is None else _profile(u1, "velocity", f"{where}.u1"),
-                None if u2 is None else _profile(u2, "velocity", f"{where}.u2"))
+                None if u1 is None else _profile(u1, "velocity", f"{where}.u1", root),
+                None if u2 is None else _profile(u2, "velocity", f"{where}.u2", root))
         if bc.u1 is None and bc.u2 is None:
             raise ConfigError(f"{where}: a velocity condition needs 'u', 'u1' or 'u2'")
     elif kind == "pressure":
-        bc = BC(boundary, kind, p=_profile(t.get("p"), "pressure", f"{where}.p"))
+        bc = BC(boundary, kind, p=_profile(t.get("p"), "pressure", f"{where}.p", root))
     elif kind in ("slip", "free"):
         bc = BC(boundary, kind)
     elif kind == "backflow":
@@ -621,7 +667,7 @@ def load(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Run:
         tt.done()
 
         bcs_raw = top.get("bc", [], list)
-        bcs = tuple(_bc(b, f"{path}.bc[{i}]") for i, b in enumerate(bcs_raw))
+        bcs = tuple(_bc(b, f"{path}.bc[{i}]", path.parent) for i, b in enumerate(bcs_raw))
 
     o = top.sub("output", {})
     output = _safe_output(o.get("dir", f"out/{name}", str), f"{o.where}.dir")
