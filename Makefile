@@ -17,7 +17,7 @@ export NUMBA_CACHE_DIR := $(CURDIR)/.numba_cache
 MPIRUN := mpirun -n 2
 PETSC_OPTIONS_ARG ?=
 
-.PHONY: help install run test test-serial test-mpi bench dfg-2d1 dfg-2d2 slab-figures mitral
+.PHONY: help install run test test-serial test-mpi bench dfg-2d1 dfg-2d1-study dfg-2d2 slab-figures mitral
 help:                       ## list the targets
 	@grep -E '^[a-z0-9-]+:.*##' $(MAKEFILE_LIST) | sed 's/:.*##/\t/'
 
@@ -62,6 +62,9 @@ test-mpi: install
 dfg-2d1: install            ## DFG 2D-1 (steady, Re = 20) with errors against the reference
 	$(PY) -m valvepetsc run runs/dfg_2d1.toml $(ARGS)
 
+dfg-2d1-study: install      ## DFG 2D-1 errors on five mesh levels, three nearby meshes each (ARGS="--sizes h,h_cyl,grading")
+	$(PY) bench/dfg_convergence.py $(ARGS)
+
 dfg-2d2: install            ## DFG 2D-2 (Re = 100, periodic): Strouhal, max drag/lift
 	$(PY) -m valvepetsc run runs/dfg_2d2.toml $(ARGS)
 
@@ -79,6 +82,9 @@ bench: install              ## where the time goes: fluid Newton iterations, FSI
 .PHONY: accuracy
 accuracy: install           ## rigid-leaflet benchmark (issue 9): position, convergence, body-fitted t -> 0 reference (ARGS="--quick")
 	$(PY) studies/accuracy.py $(ARGS)
+
+contact-study: install     ## 5.1 on 3 meshes and 3 leaflet places, 5.2 coarse+ on 3 places: contact times, peak dp (studies/contact.py)
+	$(PY) studies/contact.py $(ARGS)
 
 .PHONY: meshes
 meshes: $(VENV)/.pip-done  ## base fluid meshes (gmsh) → meshes/*.msh
