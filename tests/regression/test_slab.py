@@ -17,10 +17,10 @@ from valvepetsc.timestepping import FSISimulation, StepFailure
 H_F = 0.02  # channel height (Table 1): the scale of positions
 U_MAX = 0.2  # inflow amplitude u_max (Table 2): the scale of velocities
 # Leakage / inflow on a closed step.  Measured on the production settings: at most
-# 6.1e-3 over the first contact (at the step contact starts, 2.4e-3 after it) and
-# 2.2e-3 over the 4 steps restarted from the closed checkpoint; with a 1 mm hole in
-# γ^f at least 4.2e-2 (test_leak_while_closed_is_caught).  0.01 is 1.6× the first and
-# 4× below the second.
+# 2.3e-3 over the first contact and 2.2e-3 over the 4 steps restarted from the closed
+# checkpoint (6.1e-3, at the step contact starts, on the slab mesh before its inlet
+# corner was refined); with a 1 mm hole in γ^f at least 2.65e-2 on every closed step
+# (test_leak_while_closed_is_caught).  0.01 is 4× the first and 2.65× below the second.
 LEAK_BOUND = 0.01
 
 
@@ -87,12 +87,12 @@ def test_tip_reaches_axis_without_penetration(first_contact):
 
     - δ ≥ −1e-12 H^f at every γ^c node: the active row c δ = 0 is solved to Newton's
       tolerance (snes_atol = 1e-12 G L, c = G, L ≈ H^f) and for a straight wall it is
-      linear, so δ is exact to round-off (measured ≥ −1.3e-24 m);
+      linear, so δ is exact to round-off (measured ≥ −3e-25 m);
     - λ ≥ −1e-12 λ_max on the active set (compression only);
     - |λ| ≤ 1e-12 λ_max off the active set: the inactive row λ = 0 is linear, hence
       exact to LU round-off (measured: exactly 0);
     - |λ δ| ≤ 1e-12 λ_max H^f at every node: λ_max H^f is the product of the largest
-      contact force and a gap the size of the channel (measured ≤ 4e-25 N).
+      contact force and a gap the size of the channel (measured ≤ 3e-25 N).
 
     λ_max is the largest λ over the run (> 0: contact must happen).  A contact force
     ≥ 0 alone would follow from the active-set rule λ − c δ ≥ 0 once δ ≈ 0; these also
@@ -171,8 +171,8 @@ def test_leak_while_closed_is_caught(first_contact, tmp, monkeypatch):
         ≤ 2.2e-3);
     (b) the coupling broken on one of the 20 solid segments of γ^s (σ ∈ [9, 10), mid
         leaflet, ≈ 1.1 mm of 21.5 mm): the valve stays closed (contact on every step)
-        and every closed step reads |leak| / inflow > LEAK_BOUND (measured 4.2e-2 …
-        1.1e-1).
+        and every closed step reads |leak| / inflow > LEAK_BOUND (measured 2.65e-2 …
+        1.04e-1).
 
     Why not ``coupling = false``: the quasi-static leaflet then carries no load and
     springs back to its reference shape in one step (measured: tip at (9, 0.1) cm, no
@@ -208,7 +208,7 @@ def _state(sim):
 #: Scale of each compared field where it has a physical one: positions H^f, velocities
 #: u_max.  The pressures and multipliers (pf, ps, lf, lc) are compared against their own
 #: range (max − min) in the reference run: measured 4e3–3e5 Pa for the solid pressure, 5e2
-#: Pa for the fluid pressure, 75–590 Pa for λ^fsi, 0.7 N/m for λ^c in contact and 0 before
+#: Pa for the fluid pressure, 80–590 Pa for λ^fsi, 0.7 N/m for λ^c in contact and 0 before
 #: it (a range of 0 asks for exact equality: no contact in one run, contact in the other,
 #: must fail).
 SCALES = {"xs": H_F, "u_mapped": U_MAX, "u_grid": U_MAX, "uf": U_MAX, "us": U_MAX}
@@ -300,24 +300,14 @@ def _parallel_vs_serial(tmp, name: str, t_end: float, restart: Path | None = Non
     return _field_errors(_fields(ser), _fields(par))
 
 
-#: Fields whose round-off floor at rest lies above 1e-8 of their range: serial runs that
-#: differ only in MUMPS's ordering (-mat_mumps_icntl_7 6) differ after 4 steps by 1.0e-8
-#: (fluid pressure) and 1.0e-7 (λ^fsi) of the range (measured; the Newton residual stalls
-#: at ~2.5e-9 after 2 iterations, more iterations do not lower it).  λ^fsi (~50 Pa there)
-#: balances solid stresses of ~1e3 Pa, so it inherits their round-off.  Both are compared
-#: in contact instead (test_parallel_equals_serial_in_contact).
-ROUND_OFF_AT_REST = ("pf", "lf")
-
-
 @pytest.mark.mpi
 def test_parallel_equals_serial(tmp):
     """4 steps from rest under ``mpirun -n 2`` equal a COMM_SELF run to 1e-8 of each
-    field's scale (SCALES) in every field but ROUND_OFF_AT_REST (measured: ≤ 1.2e-9, the
-    mapped velocity; positions 1.7e-13, i.e. 3e-15 m; λ^c = 0 in both)."""
+    field's scale (SCALES) in every field (measured ≤ 4.1e-10, the solid pressure, 3.3e-10
+    λ^fsi; positions 1.1e-12, i.e. 2e-14 m; λ^c = 0 in both)."""
     err = _parallel_vs_serial(tmp, "p", 0.004)
     _say("serial vs parallel after 4 steps from rest", err)
-    held = {k: v for k, v in err.items() if k not in ROUND_OFF_AT_REST}
-    assert all(e <= 1e-8 for e in held.values()), held
+    assert all(e <= 1e-8 for e in err.values()), err
 
 
 @pytest.fixture(scope="module")
@@ -338,7 +328,7 @@ def closed_checkpoint_mpi(tmp):
 def test_parallel_equals_serial_in_contact(tmp, closed_checkpoint_mpi):
     """3 steps under ``mpirun -n 2`` from the closed checkpoint (λ^c ≠ 0) equal a
     COMM_SELF run to 1e-8 of each field's scale (SCALES) in every field (measured:
-    ≤ 3.5e-12, λ^fsi)."""
+    ≤ 2.2e-12, λ^fsi)."""
     path, t0 = closed_checkpoint_mpi
     err = _parallel_vs_serial(tmp, "pc", t0 + 3e-3, restart=Path(path))
     _say("serial vs parallel after 3 steps in contact", err)
