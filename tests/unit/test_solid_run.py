@@ -78,14 +78,15 @@ def test_short_run_writes_xdmf_and_results(tmp_path, capsys):
           f"{ref_lam:.10g} in 40; tip displacement {saved['steps'][4]['max_tip_displacement']:.10g} m, "
           f"{ref_tip:.10g}")
     assert saved["steps"][4]["max_lambda"] == pytest.approx(ref_lam, rel=1e-8)
-    assert saved["max_lambda"] == pytest.approx(ref_lam, rel=1e-8)  # full load is the peak
+    assert saved["max_lambda"] == pytest.approx(ref_lam, rel=1e-8)  # the peak is at full load
     assert abs(saved["steps"][4]["max_tip_displacement"] - ref_tip) <= 1e-10 * length
 
 
-# A propped cantilever through a run file: the strip of the demo (L = 2 cm, t = 0.05 cm,
-# G = 1.2 MPa, E'I = 4 G t³/12 = 5e-5 N m) horizontal, clamped at x = 0, a uniform
-# pressure q on its top whose free tip deflection q L⁴/(8 E'I) is w = 1e-3 L (small
-# deflections), a rigid line a gap g = w/4 under its lower side.  Euler–Bernoulli: only
+# A propped cantilever through a run file: a horizontal strip with the demo's section and
+# mesh (L = 2 cm, t = 0.05 cm, G = 1.2 MPa, E'I = 4 G t³/12 = 5e-5 N m, 2 × 20 Q2),
+# clamped at x = 0, a uniform pressure q on its top whose free tip deflection
+# q L⁴/(8 E'I) is w = 1e-3 L (small deflections), a rigid line a gap g = w/4 under its
+# lower side.  Euler–Bernoulli: only
 # the tip touches (g > w/9) and carries R = 3qL/8 − 3E'I g/L³ = 9qL/32.
 PROPPED_L, PROPPED_T, PROPPED_G = 0.02, 5e-4, 1.2e6
 PROPPED_EI = 4 * PROPPED_G * PROPPED_T**3 / 12
