@@ -613,3 +613,15 @@ def test_curve_poking_through_a_wall_with_allow_outside():
     assert m.points[last, 1] == 0.0
     (fe,) = am.free_ends
     assert fe.triangle == -1 and fe.vertex == last and not fe.at_start
+
+
+def test_two_curve_ends_near_one_vertex_both_reached():
+    """Two leaflets' tips a fifth of an element apart, near one base vertex: each end is a
+    vertex of its own (the first to move holds its vertex), γ^f reaches both."""
+    v = np.flatnonzero(np.all(np.abs(BASE.points - 0.5) < 0.6 * H, axis=1))[0]
+    x = BASE.points[v]
+    c1 = open_curve(x + [-0.3, 0.2], x + [0.05 * H, 0.05 * H], 0.0, 1, 6)
+    c2 = open_curve(x + [0.3, -0.25], x + [0.25 * H, -0.05 * H], 0.0, 1, 6)
+    for smoothing in (None, SmoothingOptions()):
+        am = adapt(BASE, [c1, c2], 0.2, smoothing=smoothing, ends="vertex")
+        check_invariants(BASE, am, 0.2, smoothed=True, ends="vertex")

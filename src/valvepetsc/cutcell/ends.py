@@ -58,16 +58,17 @@ def follow(P, tri, area2, vkind, locator, nptr, nidx, tptr, tidx, ends, rings=RI
     """
     at = np.full(len(ends), -1, dtype=np.int64)
     cells, _, found = locator.locate(np.asarray(ends, dtype=np.float64), tol=1e-9)
+    held = vkind != 0  # boundary vertices, and the vertices already at an end
     for i, xe in enumerate(np.asarray(ends, dtype=np.float64)):
         if not found[i]:
             continue
         tv = tri[cells[i]]
-        free = tv[vkind[tv] == 0]
+        free = tv[~held[tv]]
         if len(free) == 0:
             continue
         w = free[np.argmin(np.linalg.norm(P[free] - xe, axis=1))]
         layer = layers_from(np.array([w]), nptr, nidx, len(P), rings)
-        share = np.where((layer <= rings) & (vkind == 0), 1.0 - layer / (rings + 1.0), 0.0)
+        share = np.where((layer <= rings) & ~held, 1.0 - layer / (rings + 1.0), 0.0)
         moved = np.flatnonzero(share > 0)
         Q = P[moved] + share[moved, None] * (xe - P[w])
         near = np.unique(np.concatenate([tidx[tptr[v]:tptr[v + 1]] for v in moved]))
@@ -77,6 +78,7 @@ def follow(P, tri, area2, vkind, locator, nptr, nidx, tptr, tidx, ends, rings=RI
             P[moved] = Q
             P[w] = xe
             at[i] = w
+            held[w] = True
     return at
 
 
