@@ -303,8 +303,8 @@ def _parallel_vs_serial(tmp, name: str, t_end: float, restart: Path | None = Non
 @pytest.mark.mpi
 def test_parallel_equals_serial(tmp):
     """4 steps from rest under ``mpirun -n 2`` equal a COMM_SELF run to 1e-8 of each
-    field's scale (SCALES) in every field (measured ≤ 4.1e-10, the solid pressure, 3.3e-10
-    λ^fsi; positions 1.1e-12, i.e. 2e-14 m; λ^c = 0 in both)."""
+    field's scale (SCALES) in every field (measured over three runs: ≤ 4.1e-10, the solid
+    pressure, ≤ 3.3e-10 λ^fsi; positions ≤ 1.1e-12, i.e. 2e-14 m; λ^c = 0 in both)."""
     err = _parallel_vs_serial(tmp, "p", 0.004)
     _say("serial vs parallel after 4 steps from rest", err)
     assert all(e <= 1e-8 for e in err.values()), err
@@ -328,7 +328,7 @@ def closed_checkpoint_mpi(tmp):
 def test_parallel_equals_serial_in_contact(tmp, closed_checkpoint_mpi):
     """3 steps under ``mpirun -n 2`` from the closed checkpoint (λ^c ≠ 0) equal a
     COMM_SELF run to 1e-8 of each field's scale (SCALES) in every field (measured:
-    ≤ 2.2e-12, λ^fsi)."""
+    ≤ 5e-12 over three runs, λ^fsi and λ^c)."""
     path, t0 = closed_checkpoint_mpi
     err = _parallel_vs_serial(tmp, "pc", t0 + 3e-3, restart=Path(path))
     _say("serial vs parallel after 3 steps in contact", err)
