@@ -502,7 +502,9 @@ def test_curve_along_a_wall_uses_wall_edges():
 
 
 def test_slab_counts_5_1():
-    """§5.1 base mesh, straight leaflet, ε̂ = 0.2: 3424–3472 triangles, 26–40 coupling edges."""
+    """§5.1 base mesh, straight leaflet, ε̂ = 0.2: the paper's 3402 base triangles become
+    3424–3472 (the cut adds 22–70), 26–40 coupling edges.  (Our base has 72 more at the
+    inlet's wall corner, far from the leaflet: ``geometry.slab``.)"""
     pytest.importorskip("gmsh")
     from valvepetsc.cutcell.figure import leaflet_curve, slab_base
 
@@ -510,7 +512,7 @@ def test_slab_counts_5_1():
     am = adapt(base, leaflet_curve(), 0.2)
     print(f"§5.1: base {base.nt}, adapted {am.n_triangles}, coupling {am.n_coupling_edges}, "
           f"min angle {min_angle(am.mesh):.1f}°")
-    assert 3424 <= am.n_triangles <= 3472
+    assert 22 <= am.n_triangles - base.nt <= 70
     assert 26 <= am.n_coupling_edges <= 40
     check_invariants(base, am, 0.2, smoothed=True)
     assert len(am.free_ends) == 1 and not am.free_ends[0].at_start
@@ -611,3 +613,15 @@ def test_curve_poking_through_a_wall_with_allow_outside():
     assert m.points[last, 1] == 0.0
     (fe,) = am.free_ends
     assert fe.triangle == -1 and fe.vertex == last and not fe.at_start
+
+
+def test_two_curve_ends_near_one_vertex_both_reached():
+    """Two leaflets' tips a fifth of an element apart, near one base vertex: each end is a
+    vertex of its own (the first to move holds its vertex), γ^f reaches both."""
+    v = np.flatnonzero(np.all(np.abs(BASE.points - 0.5) < 0.6 * H, axis=1))[0]
+    x = BASE.points[v]
+    c1 = open_curve(x + [-0.3, 0.2], x + [0.05 * H, 0.05 * H], 0.0, 1, 6)
+    c2 = open_curve(x + [0.3, -0.25], x + [0.25 * H, -0.05 * H], 0.0, 1, 6)
+    for smoothing in (None, SmoothingOptions()):
+        am = adapt(BASE, [c1, c2], 0.2, smoothing=smoothing, ends="vertex")
+        check_invariants(BASE, am, 0.2, smoothed=True, ends="vertex")
