@@ -53,8 +53,8 @@ def _record_contact(sim):
     states = []
     try_step = sim._try_step
 
-    def step(dt):
-        out = try_step(dt)  # a step that raises is not accepted: nothing recorded
+    def step(dt, **kw):
+        out = try_step(dt, **kw)  # a step that raises is not accepted: nothing recorded
         states.append(sim.last["contact"].state(sim.last["x"]))
         return out
 
