@@ -9,6 +9,9 @@ number their unknowns through a :class:`~valvepetsc.layout.Layout` (fields ``us`
 :class:`FollowerPressure` ∫ w · (−p n) dγ on the current boundary
 :class:`ContactTerm`     A^cont, C^cont, C^no-cont (§2.3 Eqs. 8–9, Eq. 15, §4.3)
 
+Contact between two surfaces of the solid (two bodies in one mesh) is
+:class:`~valvepetsc.contact_pair.PairContactTerm`, built for a :class:`PairContact`.
+
 Solid state: ``us`` holds u_s node-interleaved (node a, component i → ``2 a + i``); x^{n+1}
 = x^n + Δt u_s.  ``ps`` holds 3 coefficients per quad, ``lc`` one multiplier per γ^c node.
 
@@ -28,6 +31,7 @@ from typing import TYPE_CHECKING, Callable, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
+from valvepetsc.contact_pair import PairContactTerm, ccw_chain
 from valvepetsc.fem import q2
 from valvepetsc.fem.quadrature import gauss_line, square
 from valvepetsc.kernels.contact import contact_nodes
@@ -333,6 +337,18 @@ class RigidContact:
 
 
 @dataclass(frozen=True)
+class PairContact:
+    """Contact of the slave nodes of ``parts`` (γ^c) against the edges of ``master``, two
+    surfaces of the solid (:mod:`valvepetsc.contact_pair`); ``c`` default G, ``reach``
+    the candidate search distance (default: twice the longest edge)."""
+
+    parts: tuple[str, ...]
+    master: tuple[str, ...]
+    c: float | None = None
+    reach: float | None = None
+
+
+@dataclass(frozen=True)
 class SolidProblem:
     """A standalone quasi-static solid problem (Eq. 4 with loads and contact)."""
 
@@ -340,13 +356,14 @@ class SolidProblem:
     G: float
     bcs: tuple[Displacement, ...] = ()
     loads: tuple = ()
-    contacts: tuple[RigidContact, ...] = ()
+    contacts: tuple[RigidContact | PairContact, ...] = ()
 
     def __post_init__(self):
         _check_positive("shear modulus G", self.G)
         names = set(self.mesh.parts)
         for item in (*self.bcs, *self.loads, *self.contacts):
-            for n in (item.parts if hasattr(item, "parts") else (item.part,)):
+            for n in (*(item.parts if hasattr(item, "parts") else (item.part,)),
+                      *getattr(item, "master", ())):
                 if n not in names:
                     raise MeshError(f"unknown solid boundary part '{n}' "
                                     f"(mesh has: {', '.join(sorted(names))})")
@@ -427,8 +444,12 @@ def build_terms(problem: SolidProblem, layout, xn: np.ndarray, factor: float, dt
             raise SolidError(f"unknown load {ld!r}")
     first = 0
     for ct in problem.contacts:
-        term = ContactTerm(mesh, ct.parts, ct.body, layout,
-                           problem.G if ct.c is None else ct.c, xn, dt, first)
+        c = problem.G if ct.c is None else ct.c
+        if isinstance(ct, PairContact):
+            term = PairContactTerm(ccw_chain(mesh, ct.parts), ccw_chain(mesh, ct.master),
+                                   layout, xn, c, dt, first, ct.reach)
+        else:
+            term = ContactTerm(mesh, ct.parts, ct.body, layout, c, xn, dt, first)
         terms.append(term)
         first += term.n
     return terms
@@ -534,10 +555,9 @@ def quasi_static(problem: SolidProblem, factors: Sequence[float],
             f_now = pending.pop()
             state = res.x
             xn = xn + state[us].reshape(-1, 2)
-        cts = [t for t in terms if isinstance(t, ContactTerm)]
-        lam = tuple(t.multipliers(state).copy() for t in cts)
-        dl = tuple(t.body.project(t.xn[t.nodes] + state[us].reshape(-1, 2)[t.nodes]).delta
-                   for t in cts)
+        cts = [t.state(state) for t in terms if isinstance(t, (ContactTerm, PairContactTerm))]
+        lam = tuple(lm.copy() for lm, _, _ in cts)
+        dl = tuple(d for _, d, _ in cts)
         st = SolidState(float(target), xn.copy(), state[ps].reshape(-1, 3).copy(), lam, dl,
                         its, res.history, cuts, failed)
         out.append(st)

@@ -1,0 +1,271 @@
+"""Contact between two deformable bodies (§2.3, Eq. 15 with a deformable master; issue 13
+acceptance 4): the contact patch test on non-matching meshes both ways round, the kernel's
+Jacobian against finite differences, a cantilever's tip on a cantilever against
+Euler–Bernoulli, release, the candidate search and bad input.  Run with ``-s`` to see the
+measured errors and Newton iteration counts."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from valvepetsc.contact_pair import (ContactReachError, PairContactTerm, candidate_windows,
+                                     ccw_chain)
+from valvepetsc.fem import q2
+from valvepetsc.mesh import MeshError
+from valvepetsc.solid import (Displacement, PairContact, Pressure, SolidProblem, build_terms,
+                              layout_for, quasi_static)
+from valvepetsc.solidmesh import SolidMesh, from_quads, strip
+
+G = 1.0
+
+
+def _block(x0, x1, y0, y1, nx, ny, grade=0.0) -> SolidMesh:
+    """Q2 block [x0, x1] × [y0, y1] with the strip's parts ("right" the bottom, "left" the
+    top, "attachment" at x0, "tip" at x1); corners placed along x by t ↦ (t + g t²)/(1 + g),
+    mid-edge nodes at the midpoints (affine edges)."""
+    m = strip((x0, y0), (x1, y0), y1 - y0, nx, ny, side="left")
+    k = np.rint((m.X[:, 0] - x0) / (x1 - x0) * 2 * nx).astype(int)  # node column
+
+    def f(kk):
+        t = kk / (2 * nx)
+        return (t + grade * t * t) / (1 + grade)
+
+    X = m.X.copy()
+    X[:, 0] = x0 + (x1 - x0) * np.where(k % 2 == 0, f(k), 0.5 * (f(k - 1) + f(k + 1)))
+    return from_quads(X, m.quads, {n: p.nodes for n, p in m.parts.items()})
+
+
+def _bodies(**meshes: SolidMesh) -> SolidMesh:
+    """Disjoint union of meshes; part ``p`` of mesh ``name`` becomes ``name.p``."""
+    X, quads, chains, off = [], [], {}, 0
+    for name, m in meshes.items():
+        X.append(m.X)
+        quads.append(m.quads + off)
+        chains.update({f"{name}.{p}": bp.nodes + off for p, bp in m.parts.items()})
+        off += m.nn
+    return from_quads(np.vstack(X), np.vstack(quads), chains)
+
+
+def _signed_distance(points, chain_xy, n_sample=400):
+    """Signed distance of ``points`` to a counter-clockwise quadratic chain (> 0 outside its
+    body), from a dense sampling of the chain: independent of the contact code.  NaN for
+    a point whose nearest sample is an end of the chain (beyond it, the sign is moot)."""
+    N, dN = q2.edge_tabulate(np.linspace(0.0, 1.0, n_sample))
+    e = chain_xy[2 * np.arange((len(chain_xy) - 1) // 2)[:, None] + np.arange(3)]
+    q = np.einsum("sa,ead->esd", N, e).reshape(-1, 2)
+    t = np.einsum("sa,ead->esd", dN, e).reshape(-1, 2)
+    n = np.column_stack([t[:, 1], -t[:, 0]]) / np.linalg.norm(t, axis=1)[:, None]
+    r = points[:, None, :] - q[None]
+    k = np.argmin(np.einsum("pqd,pqd->pq", r, r), axis=1)
+    d = np.einsum("pd,pd->p", r[np.arange(len(points)), k], n[k])
+    return np.where((k == 0) | (k == len(q) - 1), np.nan, d)
+
+
+# --------------------------------------------------------------------------- patch test
+
+W, HA, HB, GAP, D = 1.0, 0.5, 0.4, 0.01, 0.06
+
+
+def _patch_problem(slave: str, n_a=4, n_b=5):
+    """Block A on a frictionless floor, block B above it (gap GAP), B's top pushed down by
+    D × factor; x = 0 a symmetry plane of both.  The meshes do not match along the
+    interface: A has n_a graded elements, B n_b uniform ones."""
+    m = _bodies(A=_block(0, W, -HA, 0, n_a, 2, grade=0.6), B=_block(0, W, GAP, GAP + HB, n_b, 2))
+    bcs = (Displacement(("A.attachment", "B.attachment"), components=(0,)),
+           Displacement(("A.right",), components=(1,)),
+           Displacement(("B.left",), (0.0, -D), components=(1,)))
+    pair = (("B.right",), ("A.left",)) if slave == "B" else (("A.left",), ("B.right",))
+    return m, SolidProblem(m, G, bcs, (), (PairContact(*pair),))
+
+
+@pytest.mark.parametrize("slave", ["B", "A"], ids=["upper-slave", "lower-slave"])
+def test_contact_patch_test_two_blocks_non_matching(slave):
+    """Two blocks pressed together: the homogeneous state is the discrete solution, so
+    every slave node carries the uniform pressure p = G (s² − s⁻²) of the compression
+    s⁻¹ = 1 − (D − GAP)/(HA + HB) (σ_xx = 0, σ_yy = −p in both), to round-off, whichever
+    block is the slave; unloading separates them fully."""
+    m, prob = _patch_problem(slave)
+    top, bottom = m.part("A.left").nodes, m.part("B.right").nodes
+    xa, xb = np.sort(m.X[top, 0])[1:-1], np.sort(m.X[bottom, 0])[1:-1]
+    h = min(np.diff(xa).min(), np.diff(xb).min())
+    assert np.abs(xa[:, None] - xb[None]).min() > 0.05 * h  # no interior node matches
+    # Newton to its floor (the default rtol stops at 1e-11 of the residual, λ to ~4e-10)
+    sts = quasi_static(prob, [0.5, 1.0, 0.5, 0.0], {"snes_rtol": 1e-14})
+    full, last = sts[1], sts[-1]
+    s = 1.0 / (1.0 - (D - GAP) / (HA + HB))
+    p = G * (s**2 - s**-2)
+    lam, delta = full.lam[0], full.delta[0]
+    err = np.abs(lam / p - 1).max()
+    ct = prob.contacts[0]
+    xs, xm = full.x[ccw_chain(m, ct.parts)], full.x[ccw_chain(m, ct.master)]
+    pen_s, pen_m = np.nanmin(_signed_distance(xs, xm)), np.nanmin(_signed_distance(xm, xs))
+    print(f"\npatch test ({slave} slave): Newton its per step {[st.its for st in sts]}, "
+          f"max |λ/p - 1| = {err:.1e}, max |δ| = {np.abs(delta).max():.1e}, "
+          f"penetration slave {pen_s:+.1e}, master {pen_m:+.1e}")
+    assert err < 1e-8
+    assert np.abs(delta).max() <= 1e-10 * W  # every slave node on the master (δ = 0)
+    assert min(pen_s, pen_m) >= -1e-6 * W  # no node of either block inside the other
+    # the homogeneous state itself: x = s X, y from the fixed floor (A) or the pushed top (B)
+    X, x = m.X, full.x
+    yA = -HA + (X[:, 1] + HA) / s
+    yB = GAP + HB - D - (GAP + HB - X[:, 1]) / s
+    exact = np.column_stack([s * X[:, 0], np.where(X[:, 1] <= 0, yA, yB)])  # A: Y ≤ 0
+    assert np.abs(x - exact).max() <= 1e-10 * W
+    # release: back to the reference, every node free, the gap open again
+    assert np.abs(last.lam[0]).max() <= 1e-12 * p
+    assert last.delta[0].min() == pytest.approx(GAP, rel=1e-8)
+    assert np.abs(last.x - m.X).max() <= 1e-10 * W
+
+
+# --------------------------------------------------------------------------- the kernel
+
+
+def _curved_pair(seed=0):
+    """A curved slave chain (the bottom of a body above, running +x) over a wavy master
+    chain (the top of a body below, running −x) with non-matching, perturbed nodes; the
+    slave reaches beyond the master's right end."""
+    rng = np.random.default_rng(seed)
+    xs = np.linspace(0.0, 1.25, 2 * 6 + 1)
+    slave = np.column_stack([xs, 0.02 + 0.3 * (xs - 0.5) ** 2])
+    xm = np.linspace(1.1, -0.1, 2 * 5 + 1)
+    master = np.column_stack([xm, 0.05 * np.sin(2 * xm)])
+    X = np.vstack([slave, master]) + rng.normal(0.0, 0.003, (len(xs) + len(xm), 2))
+    layout = SimpleNamespace(offset={"us": 0, "lc": 2 * len(X)}, sizes={"lc": len(xs)})
+    nodes = np.arange(len(X))
+    return X, nodes[: len(xs)], nodes[len(xs):], layout, rng
+
+
+def test_pair_kernel_jacobian_is_the_derivative_of_its_residual():
+    """Every column of every element Jacobian (slave and master u_s, λ) against central
+    differences of the residual, on curved non-matching surfaces with active, inactive and
+    masterless nodes and sub-segments cut at master corners."""
+    X, slave, master, layout, rng = _curved_pair()
+    dt = 0.7
+    term = PairContactTerm(slave, master, layout, X, c=1.3, dt=dt, reach=0.3)
+    x = np.concatenate([rng.normal(0.0, 0.01, 2 * len(X)), rng.uniform(0.0, 1.0, len(slave))])
+    cells = np.arange(term.n)
+    A, b = term.element_arrays(x, cells)
+    _, delta, active = term.state(x)
+    assert active.any() and (~active & np.isfinite(delta)).any()  # active and inactive nodes
+    assert np.isinf(delta).any()  # and nodes beyond the master's end
+    cols = term.dofs[:, :-1] >= 2 * len(slave)  # master columns
+    assert np.abs(A[:, :, :-1][np.broadcast_to(cols[:, None, :], A[:, :, :-1].shape)]).max() > 0.1
+    h, err = 1e-6, 0.0
+    for e in cells:
+        for j in np.flatnonzero(term.dofs[e] >= 0):
+            xp, xm = x.copy(), x.copy()
+            xp[term.dofs[e, j]] += h
+            xm[term.dofs[e, j]] -= h
+            fd = (term.element_arrays(xp, [e])[1][0] - term.element_arrays(xm, [e])[1][0]) / (2 * h)
+            err = max(err, np.abs(fd - A[e, :, j]).max())
+    print(f"\npair kernel: max |A - FD| = {err:.1e} (max |A| {np.abs(A).max():.2f})")
+    assert err < 1e-8 * np.abs(A).max()
+
+
+def test_candidate_windows_equal_all_pairs():
+    """The sorted search finds the same windows as testing every slave node against every
+    master edge."""
+    rng = np.random.default_rng(3)
+    slave = np.cumsum(rng.uniform(0.0, 0.1, (41, 2)), axis=0)
+    master = np.cumsum(rng.uniform(-0.02, 0.1, (61, 2)), axis=0)[::-1] + [0.05, 0.0]
+    reach = 0.07
+    got = candidate_windows(slave, master, reach)
+    ed = master[2 * np.arange(30)[:, None] + np.arange(3)]
+    elo, ehi = ed.min(axis=1), ed.max(axis=1)
+    for i in range(len(slave)):
+        lo, hi = (max(i - 2, 0), min(i + 2, 40)) if i % 2 == 0 else (i - 1, i + 1)
+        qlo, qhi = slave[lo:hi + 1].min(axis=0) - reach, slave[lo:hi + 1].max(axis=0) + reach
+        hit = np.flatnonzero(np.all((elo <= qhi) & (ehi >= qlo), axis=1))
+        want = (hit.min(), hit.max() + 1) if len(hit) else (0, 0)
+        assert tuple(got[i]) == want, i
+    assert (got[:, 1] > got[:, 0]).sum() > 10
+
+
+def test_contact_leaving_its_window_is_an_error():
+    X, slave, master, layout, _ = _curved_pair()
+    term = PairContactTerm(slave, master, layout, X, reach=0.0)
+    x = np.zeros(2 * len(X) + len(slave))
+    x[0:2 * len(slave):2] = -0.4  # the slave slides 2 master edges to the left
+    with pytest.raises(ContactReachError, match="larger reach"):
+        term.state(x)
+
+
+def test_bad_pair_input_is_a_clear_error():
+    m, _ = _patch_problem("B")
+    with pytest.raises(MeshError, match="unknown solid boundary part 'A.top'"):
+        SolidProblem(m, G, contacts=(PairContact(("B.right",), ("A.top",)),))
+    with pytest.raises(MeshError, match="do not join"):
+        ccw_chain(m, ["A.left", "B.right"])
+    with pytest.raises(MeshError, match="share nodes"):
+        layout = layout_for(SolidProblem(m, G, contacts=(PairContact(("A.left",), ("A.tip",)),)))
+        PairContactTerm(ccw_chain(m, "A.left"), ccw_chain(m, "A.tip"), layout, m.X)
+    assert ccw_chain(m, ["A.tip", "A.left"]).tolist() == np.concatenate(
+        [ccw_chain(m, "A.tip"), ccw_chain(m, "A.left")[1:]]).tolist()
+
+
+# --------------------------------------------------------------------------- curved contact
+
+L, T = 1.0, 0.025
+EI = 4 * G * T**3 / 12  # plane-strain incompressible: E' = 4 G
+
+
+def test_cantilever_tip_on_a_cantilever_is_euler_bernoulli_and_releases():
+    """A cantilever of length a = 0.8 L, GAP above a cantilever of length L, both clamped
+    at x = 0, under a uniform pressure q that would bend its tip down by 0.04 alone.  Its
+    tip corner comes to rest on the lower beam; Euler–Bernoulli (tip deflection of the
+    upper = GAP + deflection of the lower under the same force at x = a) gives the contact
+    force F = (q a⁴/8EI − GAP) 3EI/(2a³) and an open gap everywhere else.  Meshes: 27
+    and 40 elements along, non-matching; the upper beam's lower side is the slave."""
+    a, gap = 0.8 * L, 0.01
+    q = 0.04 * 8 * EI / a**4
+    m = _bodies(U=_block(0, a, gap, gap + T, 27, 2), D=_block(0, L, -T, 0, 40, 2))
+    prob = SolidProblem(m, G, (Displacement(("U.attachment", "D.attachment")),),
+                        (Pressure("U.left", q),), (PairContact(("U.right",), ("D.left",)),))
+    f = [0.25, 0.5, 0.75, 1.0, 0.5, 0.0]
+    sts = quasi_static(prob, f)
+    F_eb = (q * a**4 / (8 * EI) - gap) * 3 * EI / (2 * a**3)
+    layout = layout_for(prob)
+    slave, master = ccw_chain(m, "U.right"), ccw_chain(m, "D.left")
+    lmax = max(st.lam[0].max() for st in sts)
+    rows = []
+    for st in sts:
+        term = build_terms(prob, layout, st.x, st.factor)[-1]  # at the converged x, u = 0
+        x = np.zeros(layout.size)
+        x[layout.field_slice("lc")] = st.lam[0]
+        F = term.resultant(x)
+        lam, delta, active = term.state(x)
+        assert np.abs(lam - st.lam[0]).max() == 0 and np.allclose(delta, st.delta[0], atol=1e-14)
+        pen_s = np.nanmin(_signed_distance(st.x[slave], st.x[master]))
+        pen_m = np.nanmin(_signed_distance(st.x[master], st.x[slave]))
+        rows.append((st.factor, st.its, st.failed, int(active.sum()), F[1], pen_s, pen_m))
+        assert delta.min() >= -1e-9 * L and pen_s >= -1e-9 * L  # no slave node inside
+        assert pen_m >= -1e-6 * L  # nor a master node (between the slave's nodes)
+        assert np.all(lam[active] >= 0.0)  # compressive only
+        assert np.abs(lam[~active]).max(initial=0.0) <= 1e-10 * lmax  # free: λ = 0
+    print("\ntip on beam: factor, Newton its (in failed solves), active nodes, F_y, "
+          "penetration slave, master")
+    for r in rows:
+        print("  {:.2f} {:3d} ({:2d}) {:3d} {:+.4e} {:+.1e} {:+.1e}".format(*r))
+    full = rows[3]
+    print(f"  F_y / F_EB - 1 = {full[4] / F_eb - 1:+.4f}")
+    assert 0 < full[3] <= 3  # the tip corner and at most its neighbours
+    assert full[4] == pytest.approx(F_eb, rel=0.03)
+    last = sts[-1]  # unloaded: released and back to the reference
+    assert np.abs(last.lam[0]).max() <= 1e-10 * lmax and last.delta[0].min() > 0
+    assert np.abs(last.x - m.X).max() < 1e-10 * L
+
+
+@pytest.mark.mpi
+def test_pair_contact_serial_equals_parallel():
+    """The patch test's load path under ``mpirun -n 2`` equals a COMM_SELF solve."""
+    from mpi4py import MPI
+
+    _, prob = _patch_problem("B")
+    f = [0.5, 1.0, 0.0]
+    par = quasi_static(prob, f, comm=MPI.COMM_WORLD)
+    ser = quasi_static(prob, f, comm=MPI.COMM_SELF)
+    for a, b in zip(par, ser):
+        assert a.its == b.its
+        assert np.abs(a.x - b.x).max() < 1e-12 * W
+        assert np.abs(a.lam[0] - b.lam[0]).max() <= 1e-10 * np.abs(ser[1].lam[0]).max()
