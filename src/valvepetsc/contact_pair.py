@@ -3,47 +3,57 @@ master): slave nodes against master segments, the traction carried across by int
 
 The paper's contact (§2.3, §4.3) is between a solid and a rigid surface: one multiplier
 λ_i per node of γ^c, the gap δ_i = (x_i − x^c)·n^c at that node, Eq. 15 decided at every
-Newton iteration.  Here the rigid surface is replaced by the boundary of another deformable
-body (a second block, the other leaflet).  The discretisation:
+Newton iteration.  Here the rigid surface is the boundary of another deformable body (a
+second block, the other leaflet).  The discretisation:
 
 **Slave nodes, master segments (single pass).**  One surface is the *slave*: it carries
 the multipliers, one per node, as λ^c does in §4.5's layout.  The other is the *master*:
-its quadratic edges are the "contact surface" of §2.3, now moving.  The gap is collocated
-at the slave nodes exactly as in §4.3, δ_i = (x_i − π(x_i))·n with π(x_i) the closest
-point on the master and n the master's outward normal there, so an active slave node lies
-*on* the master (no slave node penetrates, to round-off).  Checking both surfaces against
-each other (two passes) would over-constrain a flat contact: the two sets of conditions
-are then dependent and the saddle-point matrix singular.
+its quadratic edges are the "contact surface" of §2.3, now moving; the gap is measured
+along the master's outward normal n at the closest point π(x) on them.  Checking both
+surfaces against each other (two passes) over-constrains a flat contact: the two sets of
+conditions are then dependent and the saddle-point matrix singular.
 
 **The traction, not point forces.**  The multipliers are the nodal values of a contact
 traction λ_h = Σ_i Φ_i λ_i on the slave (Φ_i piecewise linear on the two halves of each
 quadratic edge, so λ_i ≥ 0 gives λ_h ≥ 0 everywhere and λ_h = const is representable).
-It acts on the slave, λ_h n at each point p, and reversed on the master at π(p), integrated
-over the slave in sub-segments cut where the slave crosses the master's element borders
-(mortar segmentation), so the force on master node b is ∫ λ_h N_b(π(p)) n ds exactly for
-a flat contact.  That is what makes the **contact patch test** pass with non-matching
-meshes, either body as master: a uniform pressure p between two blocks is reproduced
-(λ_i = p) because both bodies receive the consistent nodal forces of that pressure.
-Classical node-to-segment puts λ_i as a point force at π(x_i), i.e. integrates the
-master's shape functions by the slave's nodes: exact only when the meshes match.  A full
-mortar method (weighted gaps ∫Φ_i g ds = 0) also passes the patch test but lets slave
-nodes sit inside a curved master by O(h² κ); collocated gaps keep §4.3's nodal
-non-penetration (what the FSI acceptance counts) and the same nodal complementarity row.
+It acts on the slave, λ_h n at each point p, and reversed on the master at π(p),
+integrated over the slave in sub-segments cut where the slave crosses the master's
+element borders (mortar segmentation), so the force on master node b is ∫ λ_h N_b(π(p)) n
+ds exactly for a flat contact.  That is what makes the **contact patch test** pass with
+non-matching meshes, either body as master: a uniform pressure p between two blocks is
+reproduced (λ_i = p) because both bodies receive the consistent nodal forces of that
+pressure.  Classical node-to-segment puts λ_i as a point force at π(x_i), i.e. integrates
+the master's shape functions with the slave's nodes: exact only when the meshes match.
 
-**Which body is slave.**  The patch test holds either way (tested both ways).  Take the
-finer or softer surface as slave (its nodes are the ones kept out of the other body; the
-master's nodes may enter a curved slave by O(h² κ) between slave nodes).  For two
-leaflets of the same mesh size either works; results differ at discretisation level.
+**The gap of a node's row: at the node (default) or weighted.**  ``gap="node"`` collocates
+it at the slave node exactly as §4.3 does, δ_i = (x_i − π(x_i))·n: an active slave node
+lies on the master to round-off.  ``gap="mortar"`` uses the mortar method's weighted gap,
+the mean ḡ_i = ∫ Φ_i g ds / ∫ Φ_i ds of the pointwise gap g over the node's support.
+Both pass the patch test to round-off.  Measured in ``tests/unit/test_contact_pair.py``:
+a cantilever's tip corner resting on a second beam stays on it to 1e-14 L with ``node``
+and goes in by 5–7e-5 L (0.3 % of the thickness) with ``mortar``; along a long curved
+contact (two stacked cantilevers, non-matching meshes) the pressure scatters about its
+mean by ±47 % with ``node`` and ±10 % with ``mortar`` (±15 %, ±4 % on meshes twice as
+fine), with the same deflections (to 1e-7 of the tip's).  The default is ``node``: leaflets
+first touch at their tips, and what the FSI acceptance counts is nodes inside the other
+leaflet; the mortar gap is there for contact pressure distributions.
+
+**Which body is slave.**  The patch test holds either way (tested both ways).  The slave's
+nodes are the ones kept out of the other body; the master's nodes may enter the slave
+between slave nodes by a little (measured 2e-8 L for the stacked cantilevers), so take the
+finer surface as slave.  For two leaflets of one mesh size either works; results differ at
+discretisation level.
 
 **Quadratic surfaces.**  The gap uses the master's quadratic edges (closest point by
 Newton), the traction integral the slave's quadratic edges (Gauss points on every
-sub-segment): curvature is taken into account in the forces, and in the gap at the nodes,
-unlike the rigid collocation of §4.3 which the paper calls acceptable for fine meshes.
+sub-segment): curvature enters the forces and the gaps, unlike the rigid collocation of
+§4.3, which takes the nodes alone and which the paper calls acceptable for fine meshes.
 
 **Complementarity** per slave node (semismooth Eq. 15, as :mod:`valvepetsc.kernels.contact`)
 with the nodal force w_i λ_i (w_i the node's tributary length at x^n) against c δ_i:
 w_i λ_i − max(0, w_i λ_i − c δ_i) = 0.  A slave node whose closest master point would be
-beyond the master's end sees no master and has λ_i = 0.
+beyond the master's end (its support, for ``mortar``) sees no master and has λ_i = 0.  A
+slave node whose dofs are all prescribed must not be on γ^c (its row would be empty).
 
 **Candidates.**  The assembly pattern is fixed for a Newton solve, so each slave node gets
 at the start of the step (x^n) a window of master edges, those whose bounding boxes come
@@ -67,6 +77,10 @@ from valvepetsc.fem import q2
 from valvepetsc.fem.quadrature import gauss_line
 from valvepetsc.kernels.contact_pair import pair_nodes
 from valvepetsc.mesh import MeshError
+
+
+#: The gap of each node's complementarity row (:class:`PairContactTerm`).
+GAPS = ("node", "mortar")
 
 
 class ContactReachError(RuntimeError):
@@ -191,12 +205,14 @@ class PairContactTerm:
     reach : search distance for master candidates at x^n (default: twice the longest
         edge chord of either surface).  A body may approach the other by at most about
         this much within one step.
+    gap : ``"node"``: each row's gap is δ_i at the slave node (collocation, §4.3);
+        ``"mortar"``: its weighted mean ḡ_i = ∫Φ_i g ds / ∫Φ_i ds over the node's support.
     quadrature : Gauss points per sub-segment (3: exact for flat contact, degree 5).
     """
 
     def __init__(self, slave: np.ndarray, master: np.ndarray, layout, xn: np.ndarray,
                  c: float = 1.0, dt: float = 1.0, first: int = 0, reach: float | None = None,
-                 quadrature: int = 3):
+                 gap: str = "node", quadrature: int = 3):
         slave = np.asarray(slave, dtype=np.int64)
         master = np.asarray(master, dtype=np.int64)
         for name, ch in (("slave", slave), ("master", master)):
@@ -206,6 +222,9 @@ class PairContactTerm:
             raise MeshError("slave and master chains share nodes")
         if not (c > 0 and np.isfinite(c)) or not (dt > 0 and np.isfinite(dt)):
             raise ValueError(f"contact scaling c and dt must be > 0, got c={c}, dt={dt}")
+        if gap not in GAPS:
+            raise ValueError(f"contact gap must be one of {GAPS}, got '{gap}'")
+        self.weighted = gap == "mortar"
         self.nodes, self.master, self.c, self.dt = slave, master, float(c), float(dt)
         self.points = np.concatenate([slave, master])
         self.ms = len(slave)
@@ -271,7 +290,8 @@ class PairContactTerm:
         delta, status, escaped = np.empty(k), np.empty(k, np.int64), np.empty(k, np.bool_)
         pair_nodes(A, b, delta, status, escaped, cells, np.ascontiguousarray(self.positions(x)),
                    self.ms, self.window, np.ascontiguousarray(x[self.lc0 + cells]),
-                   self.weight[cells], self.c, self.dt, self.sq, self.wq, jacobian)
+                   self.weight[cells], self.c, self.dt, self.sq, self.wq, self.weighted,
+                   jacobian)
         return A, b, delta, status, escaped
 
     def element_arrays(self, x: np.ndarray, cells: np.ndarray, jacobian: bool = True):

@@ -340,12 +340,14 @@ class RigidContact:
 class PairContact:
     """Contact of the slave nodes of ``parts`` (γ^c) against the edges of ``master``, two
     surfaces of the solid (:mod:`valvepetsc.contact_pair`); ``c`` default G, ``reach``
-    the candidate search distance (default: twice the longest edge)."""
+    the candidate search distance (default: twice the longest edge), ``gap`` ``"node"``
+    or ``"mortar"`` (:class:`~valvepetsc.contact_pair.PairContactTerm`)."""
 
     parts: tuple[str, ...]
     master: tuple[str, ...]
     c: float | None = None
     reach: float | None = None
+    gap: str = "node"
 
 
 @dataclass(frozen=True)
@@ -447,7 +449,7 @@ def build_terms(problem: SolidProblem, layout, xn: np.ndarray, factor: float, dt
         c = problem.G if ct.c is None else ct.c
         if isinstance(ct, PairContact):
             term = PairContactTerm(ccw_chain(mesh, ct.parts), ccw_chain(mesh, ct.master),
-                                   layout, xn, c, dt, first, ct.reach)
+                                   layout, xn, c, dt, first, ct.reach, ct.gap)
         else:
             term = ContactTerm(mesh, ct.parts, ct.body, layout, c, xn, dt, first)
         terms.append(term)

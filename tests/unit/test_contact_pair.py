@@ -9,8 +9,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from valvepetsc.contact_pair import (ContactReachError, PairContactTerm, candidate_windows,
-                                     ccw_chain)
+from valvepetsc.contact_pair import (GAPS, ContactReachError, PairContactTerm,
+                                     candidate_windows, ccw_chain)
 from valvepetsc.fem import q2
 from valvepetsc.mesh import MeshError
 from valvepetsc.solid import (Displacement, PairContact, Pressure, SolidProblem, build_terms,
@@ -67,7 +67,7 @@ def _signed_distance(points, chain_xy, n_sample=400):
 W, HA, HB, GAP, D = 1.0, 0.5, 0.4, 0.01, 0.06
 
 
-def _patch_problem(slave: str, n_a=4, n_b=5):
+def _patch_problem(slave: str, gap: str = "node", n_a=4, n_b=5):
     """Block A on a frictionless floor, block B above it (gap GAP), B's top pushed down by
     D × factor; x = 0 a symmetry plane of both.  The meshes do not match along the
     interface: A has n_a graded elements, B n_b uniform ones."""
@@ -76,16 +76,17 @@ def _patch_problem(slave: str, n_a=4, n_b=5):
            Displacement(("A.right",), components=(1,)),
            Displacement(("B.left",), (0.0, -D), components=(1,)))
     pair = (("B.right",), ("A.left",)) if slave == "B" else (("A.left",), ("B.right",))
-    return m, SolidProblem(m, G, bcs, (), (PairContact(*pair),))
+    return m, SolidProblem(m, G, bcs, (), (PairContact(*pair, gap=gap),))
 
 
+@pytest.mark.parametrize("gap", GAPS)
 @pytest.mark.parametrize("slave", ["B", "A"], ids=["upper-slave", "lower-slave"])
-def test_contact_patch_test_two_blocks_non_matching(slave):
+def test_contact_patch_test_two_blocks_non_matching(slave, gap):
     """Two blocks pressed together: the homogeneous state is the discrete solution, so
     every slave node carries the uniform pressure p = G (s² − s⁻²) of the compression
     s⁻¹ = 1 − (D − GAP)/(HA + HB) (σ_xx = 0, σ_yy = −p in both), to round-off, whichever
-    block is the slave; unloading separates them fully."""
-    m, prob = _patch_problem(slave)
+    block is the slave, with either gap; unloading separates them fully."""
+    m, prob = _patch_problem(slave, gap)
     top, bottom = m.part("A.left").nodes, m.part("B.right").nodes
     xa, xb = np.sort(m.X[top, 0])[1:-1], np.sort(m.X[bottom, 0])[1:-1]
     h = min(np.diff(xa).min(), np.diff(xb).min())
@@ -100,11 +101,11 @@ def test_contact_patch_test_two_blocks_non_matching(slave):
     ct = prob.contacts[0]
     xs, xm = full.x[ccw_chain(m, ct.parts)], full.x[ccw_chain(m, ct.master)]
     pen_s, pen_m = np.nanmin(_signed_distance(xs, xm)), np.nanmin(_signed_distance(xm, xs))
-    print(f"\npatch test ({slave} slave): Newton its per step {[st.its for st in sts]}, "
+    print(f"\npatch test ({slave} slave, {gap} gap): Newton its per step {[st.its for st in sts]}, "
           f"max |λ/p - 1| = {err:.1e}, max |δ| = {np.abs(delta).max():.1e}, "
           f"penetration slave {pen_s:+.1e}, master {pen_m:+.1e}")
     assert err < 1e-8
-    assert np.abs(delta).max() <= 1e-10 * W  # every slave node on the master (δ = 0)
+    assert np.abs(delta).max() <= 1e-10 * W  # every slave node on the master (gap 0)
     assert min(pen_s, pen_m) >= -1e-6 * W  # no node of either block inside the other
     # the homogeneous state itself: x = s X, y from the fixed floor (A) or the pushed top (B)
     X, x = m.X, full.x
@@ -136,13 +137,14 @@ def _curved_pair(seed=0):
     return X, nodes[: len(xs)], nodes[len(xs):], layout, rng
 
 
-def test_pair_kernel_jacobian_is_the_derivative_of_its_residual():
+@pytest.mark.parametrize("gap", GAPS)
+def test_pair_kernel_jacobian_is_the_derivative_of_its_residual(gap):
     """Every column of every element Jacobian (slave and master u_s, λ) against central
     differences of the residual, on curved non-matching surfaces with active, inactive and
     masterless nodes and sub-segments cut at master corners."""
     X, slave, master, layout, rng = _curved_pair()
     dt = 0.7
-    term = PairContactTerm(slave, master, layout, X, c=1.3, dt=dt, reach=0.3)
+    term = PairContactTerm(slave, master, layout, X, c=1.3, dt=dt, reach=0.3, gap=gap)
     x = np.concatenate([rng.normal(0.0, 0.01, 2 * len(X)), rng.uniform(0.0, 1.0, len(slave))])
     cells = np.arange(term.n)
     A, b = term.element_arrays(x, cells)
@@ -159,7 +161,7 @@ def test_pair_kernel_jacobian_is_the_derivative_of_its_residual():
             xm[term.dofs[e, j]] -= h
             fd = (term.element_arrays(xp, [e])[1][0] - term.element_arrays(xm, [e])[1][0]) / (2 * h)
             err = max(err, np.abs(fd - A[e, :, j]).max())
-    print(f"\npair kernel: max |A - FD| = {err:.1e} (max |A| {np.abs(A).max():.2f})")
+    print(f"\npair kernel ({gap} gap): max |A - FD| = {err:.1e} (max |A| {np.abs(A).max():.2f})")
     assert err < 1e-8 * np.abs(A).max()
 
 
@@ -210,21 +212,22 @@ L, T = 1.0, 0.025
 EI = 4 * G * T**3 / 12  # plane-strain incompressible: E' = 4 G
 
 
-def test_cantilever_tip_on_a_cantilever_is_euler_bernoulli_and_releases():
-    """A cantilever of length a = 0.8 L, GAP above a cantilever of length L, both clamped
+@pytest.mark.parametrize("gap", GAPS)
+def test_cantilever_tip_on_a_cantilever_is_euler_bernoulli_and_releases(gap):
+    """A cantilever of length a = 0.8 L, g0 above a cantilever of length L, both clamped
     at x = 0, under a uniform pressure q that would bend its tip down by 0.04 alone.  Its
     tip corner comes to rest on the lower beam; Euler–Bernoulli (tip deflection of the
-    upper = GAP + deflection of the lower under the same force at x = a) gives the contact
-    force F = (q a⁴/8EI − GAP) 3EI/(2a³) and an open gap everywhere else.  Meshes: 27
+    upper = g0 + deflection of the lower under the same force at x = a) gives the contact
+    force F = (q a⁴/8EI − g0) 3EI/(2a³) and an open gap everywhere else.  Meshes: 27
     and 40 elements along, non-matching; the upper beam's lower side is the slave."""
-    a, gap = 0.8 * L, 0.01
+    a, g0 = 0.8 * L, 0.01
     q = 0.04 * 8 * EI / a**4
-    m = _bodies(U=_block(0, a, gap, gap + T, 27, 2), D=_block(0, L, -T, 0, 40, 2))
+    m = _bodies(U=_block(0, a, g0, g0 + T, 27, 2), D=_block(0, L, -T, 0, 40, 2))
     prob = SolidProblem(m, G, (Displacement(("U.attachment", "D.attachment")),),
-                        (Pressure("U.left", q),), (PairContact(("U.right",), ("D.left",)),))
+                        (Pressure("U.left", q),), (PairContact(("U.right",), ("D.left",), gap=gap),))
     f = [0.25, 0.5, 0.75, 1.0, 0.5, 0.0]
     sts = quasi_static(prob, f)
-    F_eb = (q * a**4 / (8 * EI) - gap) * 3 * EI / (2 * a**3)
+    F_eb = (q * a**4 / (8 * EI) - g0) * 3 * EI / (2 * a**3)
     layout = layout_for(prob)
     slave, master = ccw_chain(m, "U.right"), ccw_chain(m, "D.left")
     lmax = max(st.lam[0].max() for st in sts)
@@ -239,11 +242,14 @@ def test_cantilever_tip_on_a_cantilever_is_euler_bernoulli_and_releases():
         pen_s = np.nanmin(_signed_distance(st.x[slave], st.x[master]))
         pen_m = np.nanmin(_signed_distance(st.x[master], st.x[slave]))
         rows.append((st.factor, st.its, st.failed, int(active.sum()), F[1], pen_s, pen_m))
-        assert delta.min() >= -1e-9 * L and pen_s >= -1e-9 * L  # no slave node inside
-        assert pen_m >= -1e-6 * L  # nor a master node (between the slave's nodes)
+        assert pen_m >= -1e-6 * L  # no master node inside the upper beam
+        if gap == "node":  # collocation: no slave node inside the lower beam either
+            assert delta.min() >= -1e-9 * L and pen_s >= -1e-9 * L
+        else:  # a zero weighted gap over its half edge lets the tip corner in (measured 0.3 % T)
+            assert pen_s >= -5e-3 * T
         assert np.all(lam[active] >= 0.0)  # compressive only
         assert np.abs(lam[~active]).max(initial=0.0) <= 1e-10 * lmax  # free: λ = 0
-    print("\ntip on beam: factor, Newton its (in failed solves), active nodes, F_y, "
+    print(f"\ntip on beam ({gap} gap): factor, Newton its (in failed solves), active nodes, F_y, "
           "penetration slave, master")
     for r in rows:
         print("  {:.2f} {:3d} ({:2d}) {:3d} {:+.4e} {:+.1e} {:+.1e}".format(*r))
@@ -254,6 +260,45 @@ def test_cantilever_tip_on_a_cantilever_is_euler_bernoulli_and_releases():
     last = sts[-1]  # unloaded: released and back to the reference
     assert np.abs(last.lam[0]).max() <= 1e-10 * lmax and last.delta[0].min() > 0
     assert np.abs(last.x - m.X).max() < 1e-10 * L
+
+
+@pytest.mark.parametrize("gap", GAPS)
+def test_two_stacked_cantilevers_share_the_load(gap):
+    """Two cantilevers of length L stacked without a gap, both clamped at x = 0, a uniform
+    pressure q on the upper one (tip deflection 0.05 L): Euler–Bernoulli gives each half
+    the load, an interface pressure q/2 and the tip deflection q L⁴/(16 EI).  A long curved
+    contact zone on non-matching meshes (54 and 80 elements along): the collocated gap
+    (``node``) pins every slave node onto the master and its pressure scatters about q/2
+    (measured ±47 % in mid-span here, ±15 % on meshes twice as fine); the weighted gap
+    (``mortar``) scatters less (±10 %, ±4 %) but lets slave nodes in by ~5e-9 L.  The slave
+    surface starts one edge from the clamp: a slave node whose dofs are all prescribed
+    would have an empty contact row."""
+    q = 0.05 * 16 * EI / L**4
+    m = _bodies(U=_block(0, L, 0, T, 54, 2), D=_block(0, L, -T, 0, 80, 2))
+    chains = {n: bp.nodes for n, bp in m.parts.items()}
+    chains["U.contact"] = chains["U.right"][2:]
+    m = from_quads(m.X, m.quads, chains)
+    prob = SolidProblem(m, G, (Displacement(("U.attachment", "D.attachment")),),
+                        (Pressure("U.left", q),), (PairContact(("U.contact",), ("D.left",), gap=gap),))
+    sts = quasi_static(prob, [0.5, 1.0, 0.0])
+    slave, master = ccw_chain(m, "U.contact"), ccw_chain(m, "D.left")
+    full, last = sts[1], sts[-1]
+    lam, delta = full.lam[0], full.delta[0]
+    active = np.isfinite(delta) & (G * delta <= 1e-12 * L)
+    tip = (full.x[slave[-1], 1] - m.X[slave[-1], 1]) / (-q * L**4 / (16 * EI))
+    mid = (m.X[slave, 0] > 0.2 * L) & (m.X[slave, 0] < 0.8 * L)
+    spread = np.abs(lam[mid] / (q / 2) - 1).max()
+    pen_s = np.nanmin(_signed_distance(full.x[slave], full.x[master]))
+    pen_m = np.nanmin(_signed_distance(full.x[master], full.x[slave]))
+    print(f"\nstacked cantilevers ({gap} gap): Newton its {[st.its for st in sts]}, tip / EB = "
+          f"{tip:.4f}, active {active.sum()} of {len(lam)}, mid-span max |λ/(q/2) - 1| = "
+          f"{spread:.3f}, penetration slave {pen_s:+.1e}, master {pen_m:+.1e}")
+    assert tip == pytest.approx(1.0, abs=0.02)
+    assert spread <= (0.6 if gap == "node" else 0.15)
+    assert np.all(lam >= -1e-12 * q) and np.all(lam[~active] <= 1e-10 * q)
+    assert pen_m >= -1e-6 * L and pen_s >= (-1e-9 if gap == "node" else -1e-6) * L
+    # unloaded: back to the reference (touching, δ = 0) without a contact force
+    assert np.abs(last.lam[0]).max() <= 1e-8 * q and np.abs(last.x - m.X).max() < 1e-10 * L
 
 
 @pytest.mark.mpi

@@ -31,10 +31,13 @@ edge; elsewhere it is flagged ``escaped`` (the window was too small).
 
 Rows.  Complementarity of node i (Eq. 15, semismooth, re-decided at every call):
 
-    C_i = w_i λ_i − max(0, w_i λ_i − c δ_i),   δ_i = (x_i − π(x_i))·n
+    C_i = w_i λ_i − max(0, w_i λ_i − c δ_i),   δ_i = (x_i − π(x_i))·n   (collocated)
+                                        or δ_i = ḡ_i = ∫ Φ_i g ds / ∫ Φ_i ds   (weighted)
 
-(w_i the node's tributary length at x^n, so w_i λ_i is a nodal force as in
-:mod:`valvepetsc.kernels.contact`); a node that sees no master has C_i = w_i λ_i.
+with g = (p − π(p))·n the pointwise gap (w_i the node's tributary length at x^n, so
+w_i λ_i is a nodal force as in :mod:`valvepetsc.kernels.contact`); a node that sees no
+master has C_i = w_i λ_i.
+
 Forces: the traction t = λ_h n with λ_h = Σ_i Φ_i λ_i (Φ_i piecewise linear on the slave
 edges' halves) acts on the slave at p and, reversed, on the master at π(p):
 
@@ -48,6 +51,8 @@ points, for both bodies (forward-mode derivatives over the element's position do
 """
 
 from __future__ import annotations
+
+from collections import namedtuple
 
 import numpy as np
 from numba import njit
@@ -185,16 +190,90 @@ def _crossing(pts, a, zx, zy, tx, ty, xs, xe):
     return xi
 
 
+#: Scratch arrays of :func:`pair_nodes` (derivative arrays have ``nx`` columns, or 0
+#: without the Jacobian): corner directions, break points, the point quantities of
+#: :func:`_segment`, and the weighted gap ``gt`` = (∫Φ_i g ds, ∫Φ_i ds) with ``dgt``.
+_Work = namedtuple("_Work", "tb dtb bpv bpg order dxi dx1 dJ dR deta dtn dn dh dphi gt dgt")
+
+
+@njit(cache=True)
+def _work(mc, nj, nx):
+    return _Work(np.empty((mc, 2)), np.zeros((mc, 2, nj)), np.empty(mc + 2),
+                 np.zeros((mc + 2, nj)), np.empty(mc + 2, dtype=np.int64), np.zeros(nx),
+                 np.zeros((2, nx)), np.zeros(nx), np.zeros(nx), np.zeros(nx),
+                 np.zeros((2, nx)), np.zeros((2, nx)), np.zeros(nx), np.zeros(nx),
+                 np.zeros(2), np.zeros((2, nj)))
+
+
+@njit(cache=True)
+def _half(A, b, e, pts, ms, nem, k0, k1, lo, sa, s_lo, xs, f0, la, dt, sq, wq, jac, ws):
+    """Add node i's share of the traction over one half [xs, xs + ½] of the slave edge at
+    ``sa`` (Φ_i = ``f0`` at xs, linear to 1 − f0): cut at the corners' normal lines, each
+    sub-segment integrated against its zone's master edge.  True if a part of it lies in
+    a zone beyond the window (escaped)."""
+    xe = xs + 0.5
+    bpv, bpg, order, tb, dtb = ws.bpv, ws.bpg, ws.order, ws.tb, ws.dtb
+    nx = b.shape[1] - 1
+    bpv[0], bpv[1] = xs, xe
+    if jac:
+        bpg[0, :] = 0.0
+        bpg[1, :] = 0.0
+    nb = 2
+    for kk in range(k0, k1 + 1):
+        zm, r = ms + 2 * kk, kk - k0
+        xc = _crossing(pts, sa, pts[zm, 0], pts[zm, 1], tb[r, 0], tb[r, 1], xs, xe)
+        if xc < 0.0:
+            continue
+        bpv[nb] = xc
+        if jac:  # dξ_c = −dφ / φ'(ξ_c), φ = (x(ξ) − z_k)·t̄_k
+            x, y, tx, ty = _point(pts, sa, xc)
+            n0, n1, n2, _, _, _ = _basis(xc)
+            fp = tx * tb[r, 0] + ty * tb[r, 1]
+            for m in range(nx):
+                bpg[nb, m] = -((x - pts[zm, 0]) * dtb[r, 0, m]
+                               + (y - pts[zm, 1]) * dtb[r, 1, m]) / fp
+            for q, nq in ((0, n0), (1, n1), (2, n2)):
+                cs = 2 * (sa + q - s_lo)
+                bpg[nb, cs] -= nq * tb[r, 0] / fp
+                bpg[nb, cs + 1] -= nq * tb[r, 1] / fp
+            cm = 10 + 2 * (2 * kk - 2 * lo)
+            bpg[nb, cm] += tb[r, 0] / fp
+            bpg[nb, cm + 1] += tb[r, 1] / fp
+        nb += 1
+    for q in range(nb):  # sort the break points (insertion sort on indices)
+        order[q] = q
+        p = q
+        while p > 0 and bpv[order[p - 1]] > bpv[order[p]]:
+            order[p - 1], order[p] = order[p], order[p - 1]
+            p -= 1
+    out = False
+    slope = (1.0 - 2.0 * f0) / 0.5
+    for g in range(nb - 1):
+        ga, gb = order[g], order[g + 1]
+        xa, xb = bpv[ga], bpv[gb]
+        if xb <= xa:
+            continue
+        x, y, _, _ = _point(pts, sa, 0.5 * (xa + xb))
+        j = _zone(pts, ms, k0, k1, nem, tb, x, y, 0.0)
+        if j < k0 or j >= k1:
+            out |= (j < k0 and k0 > 0) or (j >= k1 and k1 < nem)
+            continue
+        _segment(A, b, e, pts, sa, s_lo, ms + 2 * j, 10 + 2 * (2 * j - 2 * lo), xa, xb,
+                 bpg[ga], bpg[gb], xs, f0, slope, la, dt, sq, wq, jac, ws)
+    return out
+
+
 @njit(cache=True)
 def pair_nodes(A, b, delta, status, escaped, cells, pts, ms, window, lam, weight, c, dt,
-               sq, wq, jacobian):
+               sq, wq, weighted, jacobian):
     """Element arrays of slave nodes ``cells`` against the master (§2.3, Eq. 15).
 
     Parameters
     ----------
     A, b : out (k, nd, nd), (k, nd); local dofs as in the module doc, nd = 11 + 2 M.
         ``A`` is left untouched unless ``jacobian``.
-    delta : out (k,) gap δ_i of each node (+inf where it sees no master).
+    delta : out (k,) the gap of each node's row: δ_i, or ḡ_i if ``weighted`` (+inf where
+        the node sees no master).
     status : out (k,) int64: −1 sees no master, 0 inactive, 1 active.
     escaped : out (k,) bool: part of the node's support is beyond its window.
     cells : (k,) int64 slave chain indices.
@@ -205,6 +284,8 @@ def pair_nodes(A, b, delta, status, escaped, cells, pts, ms, window, lam, weight
     c : float64 > 0, complementarity scaling (force per length²).
     dt : Δt (x^{n+1} = x^n + Δt u_s: ∂/∂u_s = Δt ∂/∂x).
     sq, wq : Gauss rule on [0, 1] for each sub-segment.
+    weighted : bool, the row's gap: False the gap δ_i at the node (collocation, §4.3),
+        True its mean ḡ_i = ∫ Φ_i g ds / ∫ Φ_i ds over the seen support (mortar).
     jacobian : bool.
     """
     k, nd = b.shape
@@ -214,28 +295,14 @@ def pair_nodes(A, b, delta, status, escaped, cells, pts, ms, window, lam, weight
     mc = 2
     for i in range(ms):
         mc = max(mc, window[i, 1] - window[i, 0] + 1)
-    tb = np.empty((mc, 2))
-    dtb = np.zeros((mc, 2, nx if jacobian else 0))
-    bpv = np.empty(mc + 2)
-    bpg = np.zeros((mc + 2, nx if jacobian else 0))
-    order = np.empty(mc + 2, dtype=np.int64)
-    dxi = np.zeros(nx)
-    dx1 = np.zeros((2, nx))
-    dJ = np.zeros(nx)
-    dR = np.zeros(nx)
-    deta = np.zeros(nx)
-    dtn = np.zeros((2, nx))
-    dn = np.zeros((2, nx))
-    dh = np.zeros(nx)
-    dphi = np.zeros(nx)
+    ws = _work(mc, nx if jacobian else 0, nx)
     for e in range(k):
         i = cells[e]
         b[e, :] = 0.0
         if jacobian:
             A[e, :, :] = 0.0
         escaped[e] = False
-        la = lam[e]
-        wi = weight[e]
+        la, wi = lam[e], weight[e]
         k0, k1 = window[i, 0], window[i, 1]
         s_lo = max(i - 2, 0) if i % 2 == 0 else i - 1
         delta[e] = np.inf
@@ -246,110 +313,81 @@ def pair_nodes(A, b, delta, status, escaped, cells, pts, ms, window, lam, weight
         if k1 <= k0:
             continue
         lo, hi = max(k0 - 1, 0), min(k1 + 1, nem)
-        _corners(pts, ms, k0, k1, lo, hi, tb, dtb, jacobian)
-        # --- the node's gap and complementarity row (collocation, §4.3)
-        px, py = pts[i, 0], pts[i, 1]
-        end = k0 if k0 == 0 else k1 - 1  # a chain-end edge sets the tolerance
-        tol = END_TOL * np.sqrt((pts[ms + 2 * end + 2, 0] - pts[ms + 2 * end, 0]) ** 2
-                             + (pts[ms + 2 * end + 2, 1] - pts[ms + 2 * end, 1]) ** 2)
-        j = _zone(pts, ms, k0, k1, nem, tb, px, py, tol)
-        if j < k0 or j >= k1:
-            escaped[e] = (j < k0 and k0 > 0) or (j >= k1 and k1 < nem)
-        else:
-            a = ms + 2 * j
-            eta = _closest(pts, a, px, py)
-            x, y, tx, ty = _point(pts, a, eta)
-            T = np.sqrt(tx * tx + ty * ty)
-            nrx, nry = ty / T, -tx / T
-            d = (px - x) * nrx + (py - y) * nry
-            delta[e] = d
-            if wi * la - c * d >= 0.0:  # contact, Eq. (8): δ_i = 0
-                status[e] = 1
-                b[e, row] = c * d
-                if jacobian:  # ∂δ/∂x_i = n, ∂δ/∂z_b = −N_b(η) n (closest point)
-                    A[e, row, row] = 0.0
-                    A[e, row, 2 * (i - s_lo)] = c * dt * nrx
-                    A[e, row, 2 * (i - s_lo) + 1] = c * dt * nry
-                    nb = _basis(eta)
-                    col = 10 + 2 * (2 * j - 2 * lo)
-                    for q in range(3):
-                        A[e, row, col + 2 * q] = -c * dt * nb[q] * nrx
-                        A[e, row, col + 2 * q + 1] = -c * dt * nb[q] * nry
-            else:
-                status[e] = 0
-        # --- the node's share of the traction, on both bodies
-        for half in range(2):
+        _corners(pts, ms, k0, k1, lo, hi, ws.tb, ws.dtb, jacobian)
+        ws.gt[:] = 0.0
+        if jacobian:
+            ws.dgt[:, :] = 0.0
+        for half in range(2):  # the node's share of the traction, on both bodies
             if i % 2 == 1:
-                es, xs, xe = (i - 1) // 2, 0.5 * half, 0.5 * (half + 1)
-                f0, f1 = (0.0, 1.0) if half == 0 else (1.0, 0.0)
+                es, xs = (i - 1) // 2, 0.5 * half
+                f0 = 0.0 if half == 0 else 1.0
             else:
                 es = i // 2 - 1 + half
                 if es < 0 or 2 * es + 2 >= ms:
                     continue
-                xs, xe = (0.5, 1.0) if half == 0 else (0.0, 0.5)
-                f0, f1 = (0.0, 1.0) if half == 0 else (1.0, 0.0)
-            sa = 2 * es  # slave edge's first point; local slave node r = sa + q − s_lo
-            slope = (f1 - f0) / (xe - xs)
-            # break points: the half's ends and the corners' normal lines crossing it
-            nb_ = 0
-            bpv[0] = xs
-            bpv[1] = xe
-            if jacobian:
-                bpg[0, :] = 0.0
-                bpg[1, :] = 0.0
-            nb_ = 2
-            for kk in range(k0, k1 + 1):
-                zm = ms + 2 * kk
-                r = kk - k0
-                xc = _crossing(pts, sa, pts[zm, 0], pts[zm, 1], tb[r, 0], tb[r, 1], xs, xe)
-                if xc < 0.0:
-                    continue
-                bpv[nb_] = xc
-                if jacobian:  # dξ_c = −dφ / φ'(ξ_c)
-                    x, y, tx, ty = _point(pts, sa, xc)
-                    n0, n1, n2, _, _, _ = _basis(xc)
-                    fp = tx * tb[r, 0] + ty * tb[r, 1]
+                xs = 0.5 if half == 0 else 0.0
+                f0 = 0.0 if half == 0 else 1.0
+            if _half(A, b, e, pts, ms, nem, k0, k1, lo, 2 * es, s_lo, xs, f0, la, dt, sq, wq,
+                     jacobian, ws):
+                escaped[e] = True
+        if weighted:
+            if ws.gt[1] > END_TOL * wi:
+                _row(A, b, delta, status, e, ws.gt[0] / ws.gt[1], wi * la, c, jacobian)
+                if jacobian and status[e] == 1:
                     for m in range(nx):
-                        bpg[nb_, m] = -((x - pts[zm, 0]) * dtb[r, 0, m]
-                                        + (y - pts[zm, 1]) * dtb[r, 1, m]) / fp
-                    for q, nq in ((0, n0), (1, n1), (2, n2)):
-                        cs = 2 * (sa + q - s_lo)
-                        bpg[nb_, cs] -= nq * tb[r, 0] / fp
-                        bpg[nb_, cs + 1] -= nq * tb[r, 1] / fp
-                    cm = 10 + 2 * (2 * kk - 2 * lo)
-                    bpg[nb_, cm] += tb[r, 0] / fp
-                    bpg[nb_, cm + 1] += tb[r, 1] / fp
-                nb_ += 1
-            for q in range(nb_):  # sort the break points (insertion sort on indices)
-                order[q] = q
-                p = q
-                while p > 0 and bpv[order[p - 1]] > bpv[order[p]]:
-                    order[p - 1], order[p] = order[p], order[p - 1]
-                    p -= 1
-            for g in range(nb_ - 1):
-                ga, gb = order[g], order[g + 1]
-                xa, xb = bpv[ga], bpv[gb]
-                if xb <= xa:
-                    continue
-                x, y, _, _ = _point(pts, sa, 0.5 * (xa + xb))
-                j = _zone(pts, ms, k0, k1, nem, tb, x, y, 0.0)
-                if j < k0 or j >= k1:
-                    if (j < k0 and k0 > 0) or (j >= k1 and k1 < nem):
-                        escaped[e] = True
-                    continue
-                _segment(A, b, e, pts, sa, s_lo, ms + 2 * j, 10 + 2 * (2 * j - 2 * lo),
-                         xa, xb, bpg[ga], bpg[gb], xs, f0, slope, la, dt, sq, wq, jacobian,
-                         dxi, dx1, dJ, dR, deta, dtn, dn, dh, dphi)
+                        A[e, row, m] = c * dt * (ws.dgt[0, m] - delta[e] * ws.dgt[1, m]) / ws.gt[1]
+            continue
+        # the gap at the node (collocation, §4.3)
+        px, py = pts[i, 0], pts[i, 1]
+        end = k0 if k0 == 0 else k1 - 1  # a chain-end edge sets the tolerance
+        tol = END_TOL * np.sqrt((pts[ms + 2 * end + 2, 0] - pts[ms + 2 * end, 0]) ** 2
+                                + (pts[ms + 2 * end + 2, 1] - pts[ms + 2 * end, 1]) ** 2)
+        j = _zone(pts, ms, k0, k1, nem, ws.tb, px, py, tol)
+        if j < k0 or j >= k1:
+            escaped[e] |= (j < k0 and k0 > 0) or (j >= k1 and k1 < nem)
+            continue
+        a = ms + 2 * j
+        eta = _closest(pts, a, px, py)
+        x, y, tx, ty = _point(pts, a, eta)
+        T = np.sqrt(tx * tx + ty * ty)
+        nrx, nry = ty / T, -tx / T
+        _row(A, b, delta, status, e, (px - x) * nrx + (py - y) * nry, wi * la, c, jacobian)
+        if jacobian and status[e] == 1:  # ∂δ/∂x_i = n, ∂δ/∂z_b = −N_b(η) n (closest point)
+            A[e, row, 2 * (i - s_lo)] = c * dt * nrx
+            A[e, row, 2 * (i - s_lo) + 1] = c * dt * nry
+            nb = _basis(eta)
+            col = 10 + 2 * (2 * j - 2 * lo)
+            for q in range(3):
+                A[e, row, col + 2 * q] = -c * dt * nb[q] * nrx
+                A[e, row, col + 2 * q + 1] = -c * dt * nb[q] * nry
     return 0
 
 
 @njit(cache=True)
+def _row(A, b, delta, status, e, gap, force, c, jac):
+    """Complementarity row of element ``e`` (Eq. 15): contact (``force`` − c gap ≥ 0):
+    c gap, whose x-columns the caller fills; no contact: ``force`` (= w_i λ_i)."""
+    row = b.shape[1] - 1
+    delta[e] = gap
+    if force - c * gap >= 0.0:  # contact, Eq. (8): gap = 0
+        status[e] = 1
+        b[e, row] = c * gap
+        if jac:
+            A[e, row, row] = 0.0
+    else:  # no contact, Eq. (9): λ_i = 0 (the row already says so)
+        status[e] = 0
+
+
+@njit(cache=True)
 def _segment(A, b, e, pts, sa, s_lo, ma, cm, xa, xb, ga, gb, xs, f0, slope, la, dt, sq, wq,
-             jac, dxi, dx1, dJ, dR, deta, dtn, dn, dh, dphi):
+             jac, ws):
     """Add λ_i ∫_{ξa}^{ξb} Φ_i (N^slave, −N^master∘π) n ds of one sub-segment (Gauss
     points ``sq``, ``wq``) to element ``e``: slave edge at ``sa`` (local slave node
     sa + q − s_lo), master edge at point ``ma`` (local columns from ``cm``); ``ga``, ``gb``
-    the derivatives of the ends ξa, ξb."""
+    the derivatives of the ends ξa, ξb.  Also adds ∫Φ_i g ds and ∫Φ_i ds to ``ws.gt``
+    (g = (x − π(x))·n the pointwise gap) and, with ``jac``, their derivatives to ``ws.dgt``."""
+    dxi, dx1, dJ, dR, deta = ws.dxi, ws.dx1, ws.dJ, ws.dR, ws.deta
+    dtn, dn, dh, dphi, gt, dgt = ws.dtn, ws.dn, ws.dh, ws.dphi, ws.gt, ws.dgt
     row = b.shape[1] - 1
     nx = row
     L = xb - xa
@@ -371,6 +409,10 @@ def _segment(A, b, e, pts, sa, s_lo, ma, cm, xa, xb, ga, gb, xs, f0, slope, la, 
         T = np.sqrt(tx * tx + ty * ty)
         nrx, nry = ty / T, -tx / T
         h = W * phi * J
+        rx, ry = x1 - x2, y1 - y2
+        gap = rx * nrx + ry * nry
+        gt[0] += h * gap
+        gt[1] += h
         ns = (n0, n1, n2)
         nm = (m0, m1, m2)
         for q in range(3):  # residual: −force on the slave, +force on the master
@@ -397,7 +439,6 @@ def _segment(A, b, e, pts, sa, s_lo, ma, cm, xa, xb, ga, gb, xs, f0, slope, la, 
             dJ[cs] += t1x * ds[q] / J
             dJ[cs + 1] += t1y * ds[q] / J
         # η from (x1 − x2(η))·x2'(η) = 0
-        rx, ry = x1 - x2, y1 - y2
         Reta = -(tx * tx + ty * ty) + rx * mdx + ry * mdy
         for m in range(nx):
             dR[m] = dx1[0, m] * tx + dx1[1, m] * ty
@@ -417,9 +458,16 @@ def _segment(A, b, e, pts, sa, s_lo, ma, cm, xa, xb, ga, gb, xs, f0, slope, la, 
             dn[0, m] = -p * tx / T
             dn[1, m] = -p * ty / T
             dh[m] = wq[qp] * (gb[m] - ga[m]) * phi * J + W * dphi[m] * J + W * phi * dJ[m]
+            # dg = (dx1 − dx2)·n + (x1 − x2)·dn with dx2 = Σ N_b dz_b + t dη
+            dgt[0, m] += dh[m] * gap + h * ((dx1[0, m] - tx * deta[m]) * nrx
+                                            + (dx1[1, m] - ty * deta[m]) * nry
+                                            + rx * dn[0, m] + ry * dn[1, m])
+            dgt[1, m] += dh[m]
         for q in range(3):
             cs = 2 * (sa + q - s_lo)
             c2 = cm + 2 * q
+            dgt[0, c2] -= h * nm[q] * nrx
+            dgt[0, c2 + 1] -= h * nm[q] * nry
             A[e, cs, row] -= h * ns[q] * nrx
             A[e, cs + 1, row] -= h * ns[q] * nry
             A[e, c2, row] += h * nm[q] * nrx
