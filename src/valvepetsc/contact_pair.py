@@ -9,9 +9,10 @@ second block, the other leaflet).  The discretisation:
 **Slave nodes, master segments (single pass).**  One surface is the *slave*: it carries
 the multipliers, one per node, as λ^c does in §4.5's layout.  The other is the *master*:
 its quadratic edges are the "contact surface" of §2.3, now moving; the gap is measured
-along the master's outward normal n at the closest point π(x) on them.  Checking both
-surfaces against each other (two passes) over-constrains a flat contact: the two sets of
-conditions are then dependent and the saddle-point matrix singular.
+along the master's outward normal n at the closest point π(x) on them.  Checking each
+surface against the other (two passes) was not chosen: where the meshes match the two
+sets of conditions coincide (a singular saddle-point matrix), where they do not they
+over-constrain the interface.
 
 **The traction, not point forces.**  The multipliers are the nodal values of a contact
 traction λ_h = Σ_i Φ_i λ_i on the slave (Φ_i piecewise linear on the two halves of each
@@ -24,6 +25,9 @@ non-matching meshes, either body as master: a uniform pressure p between two blo
 reproduced (λ_i = p) because both bodies receive the consistent nodal forces of that
 pressure.  Classical node-to-segment puts λ_i as a point force at π(x_i), i.e. integrates
 the master's shape functions with the slave's nodes: exact only when the meshes match.
+(Measured: integrating each half edge whole, without the cuts at the master's element
+borders, puts the patch test's pressure off by 6 % and 20 %; with matching meshes it is
+exact either way.)
 
 **The gap of a node's row: at the node (default) or weighted.**  ``gap="node"`` collocates
 it at the slave node exactly as §4.3 does, δ_i = (x_i − π(x_i))·n: an active slave node
