@@ -224,7 +224,8 @@ def test_cantilever_tip_on_a_cantilever_is_euler_bernoulli_and_releases(gap):
     q = 0.04 * 8 * EI / a**4
     m = _bodies(U=_block(0, a, g0, g0 + T, 27, 2), D=_block(0, L, -T, 0, 40, 2))
     prob = SolidProblem(m, G, (Displacement(("U.attachment", "D.attachment")),),
-                        (Pressure("U.left", q),), (PairContact(("U.right",), ("D.left",), gap=gap),))
+                        (Pressure("U.left", q),),
+                        (PairContact(("U.right",), ("D.left",), gap=gap),))
     f = [0.25, 0.5, 0.75, 1.0, 0.5, 0.0]
     sts = quasi_static(prob, f)
     F_eb = (q * a**4 / (8 * EI) - g0) * 3 * EI / (2 * a**3)
@@ -279,7 +280,8 @@ def test_two_stacked_cantilevers_share_the_load(gap):
     chains["U.contact"] = chains["U.right"][2:]
     m = from_quads(m.X, m.quads, chains)
     prob = SolidProblem(m, G, (Displacement(("U.attachment", "D.attachment")),),
-                        (Pressure("U.left", q),), (PairContact(("U.contact",), ("D.left",), gap=gap),))
+                        (Pressure("U.left", q),),
+                        (PairContact(("U.contact",), ("D.left",), gap=gap),))
     sts = quasi_static(prob, [0.5, 1.0, 0.0])
     slave, master = ccw_chain(m, "U.contact"), ccw_chain(m, "D.left")
     full, last = sts[1], sts[-1]

@@ -41,7 +41,8 @@ master has C_i = w_i λ_i.
 Forces: the traction t = λ_h n with λ_h = Σ_i Φ_i λ_i (Φ_i piecewise linear on the slave
 edges' halves) acts on the slave at p and, reversed, on the master at π(p):
 
-    r_slave,a = −Σ_i λ_i ∫ Φ_i N_a(ξ) n ds,     r_master,b = +Σ_i λ_i ∫ Φ_i N_b(η(ξ)) n ds,
+    r_slave,a  = −Σ_i λ_i ∫ Φ_i N_a(ξ) n ds,
+    r_master,b = +Σ_i λ_i ∫ Φ_i N_b(η(ξ)) n ds,
 
 integrated over the slave in sub-segments cut at the slave edge's middle and where it
 crosses a corner's normal line (the zones' borders), Gauss points on each.  Element i
@@ -352,7 +353,7 @@ def pair_nodes(A, b, delta, status, escaped, cells, pts, ms, window, lam, weight
         T = np.sqrt(tx * tx + ty * ty)
         nrx, nry = ty / T, -tx / T
         _row(A, b, delta, status, e, (px - x) * nrx + (py - y) * nry, wi * la, c, jacobian)
-        if jacobian and status[e] == 1:  # ∂δ/∂x_i = n, ∂δ/∂z_b = −N_b(η) n (closest point)
+        if jacobian and status[e] == 1:  # closest point: ∂δ/∂x_i = n, ∂δ/∂z_b = −N_b(η) n
             A[e, row, 2 * (i - s_lo)] = c * dt * nrx
             A[e, row, 2 * (i - s_lo) + 1] = c * dt * nry
             nb = _basis(eta)
