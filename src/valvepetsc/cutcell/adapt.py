@@ -22,13 +22,15 @@ from __future__ import annotations
 
 import weakref
 from dataclasses import dataclass
+from functools import cached_property
 from types import MappingProxyType
+from typing import NamedTuple
 
 import numpy as np
 
 from valvepetsc.cutcell.curve import Curve, CutCellError, _line_roots, _segment_bboxes
 from valvepetsc.cutcell.ends import follow, insert_end
-from valvepetsc.cutcell.intersect import apply_eps_rule, vertex_kinds
+from valvepetsc.cutcell.intersect import MERGE_TOL, apply_eps_rule, merge_hits, vertex_kinds
 from valvepetsc.cutcell.locate import Locator
 from valvepetsc.cutcell.smooth import SmoothingOptions, layers_from, smooth, vertex_graph
 from valvepetsc.cutcell.split import NCAND, TEMPLATES, split_triangles
@@ -110,6 +112,7 @@ class AdaptedMesh:
     n_chain_breaks: int
     chord_misses: int
     n_straightened: int = 0
+    gamma_f_shared: tuple = ()
 
     @property
     def n_triangles(self) -> int:
@@ -150,11 +153,12 @@ class AdaptedMesh:
 
 
 class _BaseData:
-    """Per-base-mesh tables, computed once and kept while the base mesh lives."""
+    """Per-mesh tables of the mesh a curve is cut from, kept while the base mesh lives."""
 
     def __init__(self, base: TriMesh):
         T, E = base.triangles, base.edges
         nv = base.nv
+        self.mesh = base
         self.nmax = nv + 8 * base.ne + 16
         cnt = np.bincount(base.tri_edges.ravel(), minlength=base.ne)
         self.ebound = cnt == 1
@@ -174,7 +178,14 @@ class _BaseData:
         e2t[flat[order][~first], 1] = tri_of[~first]
         self.e2t = e2t
         self.ekeys = E[:, 0] * self.nmax + E[:, 1]  # sorted: build_edges uses np.unique
-        self.locator = Locator(base.cell_coords())
+        length = np.linalg.norm(base.points[E[:, 1]] - base.points[E[:, 0]], axis=1)
+        self.hmax = np.zeros(nv)  # the mesh size at a vertex: its longest edge
+        np.maximum.at(self.hmax, E[:, 0], length)
+        np.maximum.at(self.hmax, E[:, 1], length)
+
+    @cached_property
+    def locator(self) -> Locator:
+        return Locator(self.mesh.cell_coords())
 
 
 _BASE_CACHE: "weakref.WeakKeyDictionary[TriMesh, _BaseData]" = weakref.WeakKeyDictionary()
@@ -232,7 +243,9 @@ def adapt(
     Parameters
     ----------
     base : the base fluid triangulation (straight or curved boundary edges).
-    curves : γ^s, one :class:`Curve` or several (open or closed).
+    curves : γ^s, one :class:`Curve` or several (open or closed), cut in this order; a
+        curve within ``MERGE_TOL`` of an earlier one shares its γ^f there (see the
+        module doc).
     eps_hat : ε̂ ∈ (0, 0.5]: cuts within ε̂·length of an end move that end (Fig. 3);
         0.5 is allowed (Fig. 4c: every cut moves a vertex where the rule permits).
     smoothing : Eq. 17 options, ``None`` for no smoothing.
@@ -266,7 +279,10 @@ def adapt(
     args = (base, bd, curves, float(eps_hat), smoothing, curved, float(min_area_ratio), int(max_pass))
     am = _cut(*args, ends=ends, follow_ends=ends == "vertex")
     if ends == "vertex" and _min_area_ratio(am) < FOLLOW_FLOOR:
-        am = _cut(*args, ends=ends, follow_ends=False)  # the ends inserted into the cut instead
+        # the ends inserted into the cut instead; the better of the two kept
+        redo = _cut(*args, ends=ends, follow_ends=False)
+        if _min_area_ratio(redo) > _min_area_ratio(am):
+            am = redo
     return am
 
 
@@ -275,170 +291,109 @@ def adapt(
 FOLLOW_FLOOR = 1e-3
 
 
+def _area2(X, tri):
+    p = X[tri]
+    d1, d2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    return d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+
+
 def _min_area_ratio(am: AdaptedMesh) -> float:
-    def area2(m):
-        p = m.points[m.triangles]
-        d1, d2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
-        return d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
-    return float(np.min(area2(am.mesh) / area2(am.base)[am.parent]))
+    return float(np.min(_area2(am.mesh.points, am.mesh.triangles)
+                        / _area2(am.base.points, am.base.triangles)[am.parent]))
+
+
+class _Chain(NamedTuple):
+    """The γ^s points of one curve in curve order: vertex ids, segments, parameters."""
+
+    ids: np.ndarray
+    seg: np.ndarray
+    s: np.ndarray
+
+
+class _Pass(NamedTuple):
+    """One curve cut into the mesh of the curves before it."""
+
+    X: np.ndarray  # (nv, 2) positions after the ε̂ shifts, new nodes appended
+    tri: np.ndarray  # triangles
+    parent: np.ndarray  # triangle of the mesh cut
+    cut_e: np.ndarray  # edges of the mesh cut that got the new nodes, in node order
+    chain: _Chain
+    shifts: tuple  # (edge, vertex, ε) of the ε̂ shifts
+    eps: np.ndarray  # ε of each cut edge
+    action: np.ndarray  # reason code of each cut edge
+    misses: int
 
 
 def _cut(base, bd, curves, eps_hat, smoothing, curved, min_area_ratio, max_pass, *, ends,
          follow_ends):
-    """The stages of :func:`adapt` on validated input."""
-    nv0, ne0 = base.nv, base.ne
-    T0, E0, TE0 = base.triangles, base.edges, base.tri_edges
-
-    S = np.ascontiguousarray(np.concatenate([c.segments for c in curves]))
-    seg_curve = np.concatenate([np.full(c.n_segments, i) for i, c in enumerate(curves)])
-    seg_off = np.concatenate([[0], np.cumsum([c.n_segments for c in curves])])
-    sbox = _segment_bboxes(S)
-    # places of the open-curve ends (a tip in contact lies on a wall edge)
-    end_g = np.array([g for i, c in enumerate(curves) if not c.closed
-                      for g in (seg_off[i], seg_off[i + 1] - 1)], dtype=np.int64)
-    end_s = np.tile([0.0, 1.0], len(end_g) // 2)
-    # the segment after each along its curve (stretches of γ^s along an edge)
-    seg_next = np.arange(1, len(S) + 1, dtype=np.int64)
-    for i, c in enumerate(curves):
-        seg_next[seg_off[i + 1] - 1] = seg_off[i] if c.closed else -1
-
-    # ε̂ rule: shifts in place on P
-    P = base.points.copy()
-    on_seg = np.full(nv0, -1, dtype=np.int64)
-    on_s = np.zeros(nv0)
-    if follow_ends:  # the cells around each open end move with it (ends.follow)
-        open_g = np.array([g for i, c in enumerate(curves) if not c.closed
-                           for g in (seg_off[i], seg_off[i + 1] - 1)], dtype=np.int64)
-        open_s = np.tile([0.0, 1.0], len(open_g) // 2)
-        w = follow(P, T0, bd.area2, bd.vkind, bd.locator, bd.nptr, bd.nidx, bd.tptr, bd.tidx,
-                   _eval_many(S, open_g, open_s))
-        on_seg[w[w >= 0]], on_s[w[w >= 0]] = open_g[w >= 0], open_s[w >= 0]
-    cut, tt, sg, ss, action, rec_e, rec_v, rec_t = apply_eps_rule(
-        P, T0, E0, S, sbox, eps_hat, bd.vkind, bd.ebound, bd.tptr, bd.tidx, bd.area2,
-        float(min_area_ratio), on_seg, on_s, int(max_pass), end_g, end_s, seg_next,
-    )
-    # vertex hits: snap interior ones exactly onto γ^s
-    hit = np.flatnonzero(on_seg >= 0)
-    snap = hit[bd.vkind[hit] == 0]
-    if len(snap):
-        P[snap] = _eval_many(S, on_seg[snap], on_s[snap])
-
-    # new nodes, numbered in base-edge order
-    cut_e = np.flatnonzero(cut)
-    nn = len(cut_e)
-    enode = np.full(ne0, -1, dtype=np.int64)
-    enode[cut_e] = nv0 + np.arange(nn)
-    Xn = _eval_many(S, sg[cut_e], ss[cut_e])
-    # nodes on wall edges lie exactly on the wall line
-    wb = bd.ebound[cut_e]
-    ew = E0[cut_e[wb]]
-    Xn[wb] = P[ew[:, 0]] + tt[cut_e[wb], None] * (P[ew[:, 1]] - P[ew[:, 0]])
-    X = np.concatenate([P, Xn])
-    nv = nv0 + nn
-    v_seg = np.concatenate([on_seg, sg[cut_e]])
-    v_s = np.concatenate([on_s, ss[cut_e]])
-
-    # γ^s points per curve in curve order, chords per base triangle
-    pts = np.flatnonzero(v_seg >= 0)
-    g, s = v_seg[pts].copy(), v_s[pts].copy()
-    curve_of = seg_curve[g]
-    loc = g - seg_off[curve_of]
-    m_of = np.array([c.n_segments for c in curves])[curve_of]
-    closed_of = np.array([c.closed for c in curves])[curve_of]
-    # normalise the junction places: (k, 1) → (k + 1, 0); closed (m−1, 1) → (0, 0)
-    j = (s >= 1.0) & (loc < m_of - 1)
-    loc[j] += 1
-    s[j] = 0.0
-    j = (s >= 1.0) & closed_of & (loc == m_of - 1)
-    loc[j] = 0
-    s[j] = 0.0
-    tau = loc + s
-    order = np.lexsort((pts, tau, curve_of))
-    chains = []
-    ch_t, ch_a, ch_b = [], [], []
-    breaks_pre = 0
+    """The stages of :func:`adapt` on validated input: each curve cut in turn
+    (:func:`_cut_curve`), the ends made vertices, boundary tags, smoothing (Eq. 17),
+    curved γ^f edges (§4.1.3) and the free ends."""
+    nv0 = base.nv
+    X = base.points.copy()
+    preset = _follow_ends(X, base, bd, curves) if follow_ends else [()] * len(curves)
+    tri, parent = base.triangles, np.arange(base.nt, dtype=np.int64)
+    node_edge = np.zeros(0, dtype=np.int64)  # base edge of each vertex ≥ nv0 (−1: none)
+    mesh, mbd = base, bd
+    passes, locks = [], []
     for ci, c in enumerate(curves):
-        sel = order[curve_of[order] == ci]
-        ids = pts[sel]
-        chains.append((ids, loc[sel], s[sel]))
-        npair = len(ids) if (c.closed and len(ids) > 2) else max(len(ids) - 1, 0)
-        for i in range(npair):
-            p, q = ids[i], ids[(i + 1) % len(ids)]
-            tp = _tris_of(p, nv0, bd, enode, cut_e)
-            tq = _tris_of(q, nv0, bd, enode, cut_e)
-            common = [t for t in tp if t in tq]
-            if not common:
-                breaks_pre += 1
-                continue
-            for t in common:
-                la = _local(p, t, nv0, T0, TE0, cut_e)
-                lb = _local(q, t, nv0, T0, TE0, cut_e)
-                if _same_side(la, lb):
-                    break  # already joined by (a piece of) a triangle edge
-                ch_t.append(t)
-                ch_a.append(la)
-                ch_b.append(lb)
-    ch_t = np.asarray(ch_t, dtype=np.int64)
-    o = np.argsort(ch_t, kind="stable")
-    ch_ptr = np.searchsorted(ch_t[o], np.arange(base.nt + 1)).astype(np.int64)
-    ch_a = np.asarray(ch_a, dtype=np.int64)[o]
-    ch_b = np.asarray(ch_b, dtype=np.int64)[o]
-
-    tri, parent, child_ptr, misses = split_triangles(
-        T0, TE0, enode, X, ch_ptr, ch_a, ch_b, TEMPLATES, NCAND
-    )
-    node_edge = cut_e
+        if ci > 0:
+            mesh = _straight_mesh(X, tri, base, bd, node_edge)
+            mbd = _BaseData(mesh)
+        locked = np.zeros(len(X), dtype=bool)  # on another curve: no ε̂ shift moves it
+        for p in passes:
+            locked[p.chain.ids] = True
+        for k, pre in enumerate(preset):
+            locked[[v for v, _, _ in pre if k != ci]] = True
+        barrier = _chain_edges(mesh, [p.chain for p in passes], [curves[k] for k in range(ci)])
+        sag = np.zeros(len(X))
+        for p, ck in zip(passes, curves):
+            _add_sag(sag, X, p.chain, ck)
+        reach = MERGE_TOL * mbd.hmax + np.minimum(sag, SAG_CAP * mbd.hmax)
+        ps = _cut_curve(mesh, mbd, X, c, preset[ci], locked, barrier, reach, eps_hat,
+                        min_area_ratio, max_pass)
+        pe = _parent_edges(mesh.edges, nv0, node_edge, bd) if ci > 0 else np.arange(base.ne)
+        node_edge = np.concatenate([node_edge, pe[ps.cut_e]])
+        X, tri, parent = ps.X, ps.tri, parent[ps.parent]
+        locks.append(locked)
+        passes.append(ps._replace(cut_e=pe[ps.cut_e],
+                                  shifts=(pe[ps.shifts[0]],) + tuple(ps.shifts[1:])))
+    chains = [p.chain for p in passes]
+    nv = len(X)
+    on_curve = np.zeros(nv, dtype=bool)
+    for ch in chains:
+        on_curve[ch.ids] = True
     if ends == "vertex":
-        X, tri, parent, chains = _ends_as_vertices(X, tri, parent, chains, curves, v_seg >= 0)
-        pts = np.concatenate([ch[0] for ch in chains]).astype(np.int64)
-        curve_of = np.concatenate([np.full(len(ch[0]), ci) for ci, ch in enumerate(chains)])
-        loc = np.concatenate([ch[1] for ch in chains]).astype(np.int64)
-        s = np.concatenate([ch[2] for ch in chains]).astype(np.float64)
-        node_edge = np.concatenate([cut_e, np.full(len(X) - nv, -1, dtype=np.int64)])
+        X, tri, parent, chains = _ends_as_vertices(X, tri, parent, chains, curves, on_curve)
+        node_edge = np.concatenate([node_edge, np.full(len(X) - nv, -1, dtype=np.int64)])
         nv = len(X)
-        child_ptr = np.searchsorted(parent, np.arange(base.nt + 1)).astype(np.int64)
+    child_ptr = np.searchsorted(parent, np.arange(base.nt + 1)).astype(np.int64)
     edges, tri_edges = build_edges(tri)
-    nmax = bd.nmax
+    nmax = nv + 1
     keys = edges[:, 0] * nmax + edges[:, 1]
 
     # boundary tags: unchanged base edges and pieces of split base edges keep theirs
-    tags = np.zeros(len(edges), dtype=np.int64)
-    parent_edge = np.full(len(edges), -1, dtype=np.int64)
-    a, b = edges[:, 0], edges[:, 1]
-    old = b < nv0
-    pos = np.minimum(np.searchsorted(bd.ekeys, keys[old]), ne0 - 1)
-    okk = bd.ekeys[pos] == keys[old]
-    parent_edge[np.flatnonzero(old)[okk]] = pos[okk]
-    half = (b >= nv0) & (a < nv0)
-    half[half] = node_edge[b[half] - nv0] >= 0  # not a curve end made a vertex
-    eh = node_edge[b[half] - nv0]
-    okh = (E0[eh, 0] == a[half]) | (E0[eh, 1] == a[half])
-    parent_edge[np.flatnonzero(half)[okh]] = eh[okh]
+    parent_edge = _parent_edges(edges, nv0, node_edge, bd)
     has = parent_edge >= 0
+    tags = np.zeros(len(edges), dtype=np.int64)
     tags[has] = base.edge_tags[parent_edge[has]]
 
-    # smoothing (Eq. 17) of a band around γ^f
-    gamma_v = pts
+    gamma_v = np.unique(np.concatenate([ch.ids for ch in chains]))
     if smoothing is not None and smoothing.layers > 0 and smoothing.iterations > 0:
-        tptr, tidx, nptr, nidx = vertex_graph(tri, edges, nv)
-        layer = layers_from(gamma_v, nptr, nidx, nv, smoothing.layers)
-        bvert = np.zeros(nv, dtype=bool)
-        cntn = np.bincount(tri_edges.ravel(), minlength=len(edges))
-        bvert[edges[cntn == 1].ravel()] = True
-        movable = (layer >= 1) & (layer <= smoothing.layers) & ~bvert
-        smooth(X, tri, tptr, tidx, nptr, nidx, movable, layer, smoothing.weight_array(),
-               smoothing.iterations, smoothing.keep_quality, smoothing.min_area)
+        _smooth(X, tri, edges, tri_edges, gamma_v, smoothing)
 
     # midside nodes: straight, except unchanged base edges (may be curved) and γ^f
+    a, b = edges[:, 0], edges[:, 1]
     mid = 0.5 * (X[a] + X[b])
     same = has & (b < nv0)
     same &= np.all(X[np.minimum(a, nv0 - 1)] == base.points[np.minimum(a, nv0 - 1)], axis=1)
     same &= np.all(X[np.minimum(b, nv0 - 1)] == base.points[np.minimum(b, nv0 - 1)], axis=1)
     mid[same] = base.midpoints[parent_edge[same]]
 
-    gv, ge, gseg, gs, gmseg, gms, free = [], [], [], [], [], [], []
+    gv, ge, gseg, gs, gmseg, gms, gshared = [], [], [], [], [], [], []
     curved_e = []
     breaks = 0
+    taken = np.zeros(len(edges), dtype=bool)  # γ^f edges of earlier curves
     for ci, c in enumerate(curves):
         ids, lk, ls = chains[ci]
         npair = len(ids) if (c.closed and len(ids) > 2) else max(len(ids) - 1, 0)
@@ -449,6 +404,7 @@ def _cut(base, bd, curves, eps_hat, smoothing, curved, min_area_ratio, max_pass,
         pos = np.minimum(np.searchsorted(keys, k), len(keys) - 1)
         eid = np.where(keys[pos] == k, pos, -1).astype(np.int64)
         breaks += int(np.sum(eid < 0))
+        shared = (eid >= 0) & taken[np.maximum(eid, 0)]
         mseg = np.full(npair, -1, dtype=np.int64)
         ms = np.zeros(npair)
         Sc = c.segments
@@ -461,21 +417,242 @@ def _cut(base, bd, curves, eps_hat, smoothing, curved, min_area_ratio, max_pass,
                 t1 += c.n_segments
             xm, kk, sm = _project_mid(Sc, c.n_segments, c.closed, X[p[i]], X[q[i]], t0, t1)
             mseg[i], ms[i] = kk, sm
-            if curved:
+            if curved and not shared[i]:
                 mid[eid[i]] = xm
                 curved_e.append(eid[i])
+        taken[eid[eid >= 0]] = True
         gv.append(ids)
         ge.append(eid)
         gseg.append(lk)
         gs.append(ls)
         gmseg.append(mseg)
         gms.append(ms)
+        gshared.append(shared)
 
     n_straightened = 0
     if curved_e:
         n_straightened = _keep_cells_valid(X, tri, tri_edges, edges, mid, np.asarray(curved_e))
     mesh = TriMesh(X, tri, edges, tri_edges, mid, tags, MappingProxyType(dict(base.tag_names)))
+    free = _free_ends(mesh, base, bd, child_ptr, curves, chains)
 
+    # a vertex's place is on the curve it was cut for, not one it was merged into
+    vcurve = np.full(nv, -1, dtype=np.int64)
+    vseg_local = np.full(nv, -1, dtype=np.int64)
+    vs_local = np.zeros(nv)
+    for ci, (ids, lk, ls) in enumerate(chains):
+        lock = locks[ci]
+        own = ~lock[np.minimum(ids, len(lock) - 1)] | (ids >= len(lock))
+        vcurve[ids[own]], vseg_local[ids[own]], vs_local[ids[own]] = ci, lk[own], ls[own]
+    cat = np.concatenate
+    return AdaptedMesh(
+        mesh=mesh, base=base, curves=curves, eps_hat=eps_hat, parent=parent,
+        child_ptr=child_ptr, node_edge=node_edge.copy(), vertex_segment=vseg_local,
+        vertex_s=vs_local, vertex_curve=vcurve, gamma_f_vertices=tuple(gv),
+        gamma_f_edges=tuple(ge), gamma_f_segment=tuple(gseg), gamma_f_s=tuple(gs),
+        gamma_f_mid_segment=tuple(gmseg), gamma_f_mid_s=tuple(gms), free_ends=tuple(free),
+        shift_edges=cat([p.shifts[0] for p in passes]),
+        shift_vertices=cat([p.shifts[1] for p in passes]),
+        shift_eps=cat([p.shifts[2] for p in passes]),
+        cut_edges=cat([p.cut_e for p in passes]), cut_eps=cat([p.eps for p in passes]),
+        cut_action=cat([p.action for p in passes]),
+        n_chain_breaks=int(breaks), chord_misses=int(sum(p.misses for p in passes)),
+        n_straightened=int(n_straightened), gamma_f_shared=tuple(gshared),
+    )
+
+
+def _follow_ends(X, base, bd, curves):
+    """:func:`valvepetsc.cutcell.ends.follow` for every open end (in place on ``X``):
+    per curve the (vertex, segment, s) of its ends that a vertex now sits at."""
+    places = [(i, k, s) for i, c in enumerate(curves) if not c.closed
+              for k, s in ((0, 0.0), (c.n_segments - 1, 1.0))]
+    pts = np.array([curves[i].evaluate(k, s) for i, k, s in places]).reshape(-1, 2)
+    w = follow(X, base.triangles, bd.area2, bd.vkind, bd.locator, bd.nptr, bd.nidx, bd.tptr,
+               bd.tidx, pts) if places else np.zeros(0, dtype=np.int64)
+    out = [[] for _ in curves]
+    for (i, k, s), v in zip(places, w):
+        if v >= 0:
+            out[i].append((int(v), k, s))
+    return out
+
+
+def _chain_edges(mesh, chains, curves):
+    """(ne,) whether an edge of ``mesh`` joins consecutive points of one of ``chains``."""
+    out = np.zeros(mesh.ne, dtype=bool)
+    nmax = mesh.nv + 1
+    keys = mesh.edges[:, 0] * nmax + mesh.edges[:, 1]
+    for ch, c in zip(chains, curves):
+        ids = ch.ids
+        if len(ids) < 2:
+            continue
+        q = np.roll(ids, -1) if (c.closed and len(ids) > 2) else ids[1:]
+        p = ids[: len(q)]
+        k = np.minimum(p, q) * nmax + np.maximum(p, q)
+        pos = np.minimum(np.searchsorted(keys, k), mesh.ne - 1)
+        out[pos[keys[pos] == k]] = True
+    return out
+
+
+def _parent_edges(edges, nv0, node_edge, bd):
+    """Base edge each edge of a cut mesh lies on (−1 inside a base triangle): base edges,
+    and pieces of a split base edge (ends its vertices or nodes on it)."""
+    E0 = bd.mesh.edges
+    a, b = edges[:, 0], edges[:, 1]
+    pe = np.full(len(edges), -1, dtype=np.int64)
+    old = np.flatnonzero(b < nv0)
+    k = a[old] * bd.nmax + b[old]
+    pos = np.minimum(np.searchsorted(bd.ekeys, k), len(bd.ekeys) - 1)
+    ok = bd.ekeys[pos] == k
+    pe[old[ok]] = pos[ok]
+    ne_of = np.concatenate([np.full(nv0, -1, dtype=np.int64), node_edge])
+    ea, eb = ne_of[a], ne_of[b]
+    half = np.flatnonzero((a < nv0) & (eb >= 0))
+    ok = (E0[eb[half], 0] == a[half]) | (E0[eb[half], 1] == a[half])
+    pe[half[ok]] = eb[half[ok]]
+    both = (a >= nv0) & (ea >= 0) & (ea == eb)
+    pe[both] = ea[both]
+    return pe
+
+
+def _straight_mesh(X, tri, base, bd, node_edge):
+    """The mesh cut so far as a :class:`TriMesh` with straight edges and base tags."""
+    edges, tri_edges = build_edges(tri)
+    pe = _parent_edges(edges, base.nv, node_edge, bd)
+    tags = np.where(pe >= 0, base.edge_tags[np.maximum(pe, 0)], 0)
+    mid = 0.5 * (X[edges[:, 0]] + X[edges[:, 1]])
+    return TriMesh(X.copy(), tri, edges, tri_edges, mid, tags,
+                   MappingProxyType(dict(base.tag_names)))
+
+
+#: the bulge of a curve from its γ^f chords counts towards the merge reach up to this
+#: share of the mesh size (a later curve is cut against the chords; ~R ≥ 12 h)
+SAG_CAP = 10 * MERGE_TOL
+
+
+def _add_sag(sag, X, chain, c):
+    """Raise ``sag`` at each vertex of ``chain`` to how far curve ``c`` bulges from the
+    chain's chords there (the chords are what a later curve is cut against)."""
+    ids, lk, ls = chain
+    n = len(ids) if (c.closed and len(ids) > 2) else max(len(ids) - 1, 0)
+    bulge = np.zeros(n)
+    for i in range(n):
+        j = (i + 1) % len(ids)
+        t0, t1 = lk[i] + ls[i], lk[j] + ls[j]
+        if c.closed and t1 <= t0:
+            t1 += c.n_segments
+        xm, _, _ = _project_mid(c.segments, c.n_segments, c.closed, X[ids[i]], X[ids[j]], t0, t1)
+        bulge[i] = np.linalg.norm(xm - 0.5 * (X[ids[i]] + X[ids[j]]))
+    nxt = (np.arange(n) + 1) % max(len(ids), 1)
+    np.maximum.at(sag, ids[:n], bulge)
+    np.maximum.at(sag, ids[nxt], bulge)
+
+
+def _cut_curve(mesh, bd, X, c, preset, locked, barrier, reach, eps_hat, min_area_ratio,
+               max_pass):
+    """Cut ``mesh`` (positions ``X``) along one curve: ε̂ rule, new nodes, split (§4.1.1).
+
+    ``preset`` : (vertex, segment, s) of the ends that vertices already sit at;
+    ``locked`` : vertices on other curves, each merged into this one within ``reach``
+    of it (:func:`~valvepetsc.cutcell.intersect.merge_hits`); ``barrier`` : edges of
+    earlier γ^f.
+    """
+    T0, E0, TE0 = mesh.triangles, mesh.edges, mesh.tri_edges
+    nv0, ne0 = len(X), mesh.ne
+    S = np.ascontiguousarray(c.segments)
+    m = c.n_segments
+    sbox = _segment_bboxes(S)
+    # places of the open-curve ends (a tip in contact lies on a wall edge)
+    end_g = np.zeros(0, dtype=np.int64) if c.closed else np.array([0, m - 1], dtype=np.int64)
+    end_s = np.zeros(0) if c.closed else np.array([0.0, 1.0])
+    # the segment after each along the curve (stretches of γ^s along an edge)
+    seg_next = np.arange(1, m + 1, dtype=np.int64)
+    seg_next[m - 1] = 0 if c.closed else -1
+
+    # ε̂ rule: shifts in place on P
+    P = X.copy()
+    on_seg = np.full(nv0, -1, dtype=np.int64)
+    on_s = np.zeros(nv0)
+    for v, k, s in preset:
+        on_seg[v], on_s[v] = k, s
+    merge_hits(P, S, sbox, locked, reach, on_seg, on_s, c.closed)
+    cut, tt, sg, ss, action, rec_e, rec_v, rec_t = apply_eps_rule(
+        P, T0, E0, S, sbox, eps_hat, bd.vkind, bd.ebound, bd.tptr, bd.tidx, bd.area2,
+        float(min_area_ratio), on_seg, on_s, int(max_pass), end_g, end_s, seg_next, locked,
+        barrier,
+    )
+    # vertex hits: snap interior ones exactly onto γ^s (not those on an earlier curve)
+    hit = np.flatnonzero(on_seg >= 0)
+    snap = hit[(bd.vkind[hit] == 0) & ~locked[hit]]
+    if len(snap):
+        P[snap] = _eval_many(S, on_seg[snap], on_s[snap])
+
+    # new nodes, numbered in edge order
+    cut_e = np.flatnonzero(cut)
+    nn = len(cut_e)
+    enode = np.full(ne0, -1, dtype=np.int64)
+    enode[cut_e] = nv0 + np.arange(nn)
+    Xn = _eval_many(S, sg[cut_e], ss[cut_e])
+    # nodes on wall edges lie exactly on the wall line
+    wb = bd.ebound[cut_e]
+    ew = E0[cut_e[wb]]
+    Xn[wb] = P[ew[:, 0]] + tt[cut_e[wb], None] * (P[ew[:, 1]] - P[ew[:, 0]])
+    Xall = np.concatenate([P, Xn])
+    v_seg = np.concatenate([on_seg, sg[cut_e]])
+    v_s = np.concatenate([on_s, ss[cut_e]])
+
+    # γ^s points in curve order, chords per triangle
+    pts = np.flatnonzero(v_seg >= 0)
+    loc, s = v_seg[pts].copy(), v_s[pts].copy()
+    # normalise the junction places: (k, 1) → (k + 1, 0); closed (m−1, 1) → (0, 0)
+    j = (s >= 1.0) & (loc < m - 1)
+    loc[j] += 1
+    s[j] = 0.0
+    if c.closed:
+        j = (s >= 1.0) & (loc == m - 1)
+        loc[j] = 0
+        s[j] = 0.0
+    order = np.lexsort((pts, loc + s))
+    ids = pts[order]
+    chain = _Chain(ids, loc[order], s[order])
+    ch_t, ch_a, ch_b = [], [], []
+    npair = len(ids) if (c.closed and len(ids) > 2) else max(len(ids) - 1, 0)
+    for i in range(npair):
+        p, q = ids[i], ids[(i + 1) % len(ids)]
+        tq = _tris_of(q, nv0, bd, enode, cut_e)
+        for t in [t for t in _tris_of(p, nv0, bd, enode, cut_e) if t in tq]:
+            la = _local(p, t, nv0, T0, TE0, cut_e)
+            lb = _local(q, t, nv0, T0, TE0, cut_e)
+            if _same_side(la, lb):
+                break  # already joined by (a piece of) a triangle edge
+            ch_t.append(t)
+            ch_a.append(la)
+            ch_b.append(lb)
+    ch_t = np.asarray(ch_t, dtype=np.int64)
+    o = np.argsort(ch_t, kind="stable")
+    ch_ptr = np.searchsorted(ch_t[o], np.arange(mesh.nt + 1)).astype(np.int64)
+    ch_a = np.asarray(ch_a, dtype=np.int64)[o]
+    ch_b = np.asarray(ch_b, dtype=np.int64)[o]
+    tri, parent, _, misses = split_triangles(T0, TE0, enode, Xall, ch_ptr, ch_a, ch_b,
+                                             TEMPLATES, NCAND)
+    return _Pass(Xall, tri, parent, cut_e, chain, (rec_e.copy(), rec_v.copy(), rec_t.copy()),
+                 tt[cut_e].copy(), action[cut_e].copy(), int(misses))
+
+
+def _smooth(X, tri, edges, tri_edges, gamma_v, smoothing):
+    """Eq. 17 smoothing of the band of ``smoothing.layers`` around γ^f (in place on X)."""
+    nv = len(X)
+    tptr, tidx, nptr, nidx = vertex_graph(tri, edges, nv)
+    layer = layers_from(gamma_v, nptr, nidx, nv, smoothing.layers)
+    bvert = np.zeros(nv, dtype=bool)
+    cntn = np.bincount(tri_edges.ravel(), minlength=len(edges))
+    bvert[edges[cntn == 1].ravel()] = True
+    movable = (layer >= 1) & (layer <= smoothing.layers) & ~bvert
+    smooth(X, tri, tptr, tidx, nptr, nidx, movable, layer, smoothing.weight_array(),
+           smoothing.iterations, smoothing.keep_quality, smoothing.min_area)
+
+
+def _free_ends(mesh, base, bd, child_ptr, curves, chains):
+    """The uncoupled end pieces of the open curves (:class:`FreeEnd`)."""
+    free = []
     for ci, c in enumerate(curves):
         if c.closed:
             continue
@@ -487,8 +664,7 @@ def _cut(base, bd, curves, eps_hat, smoothing, curved, min_area_ratio, max_pass,
             ends.append((True, ids[0] if len(ids) else -1, 0, 0.0,
                          (int(lk[0]), float(ls[0])) if len(ids) else (m - 1, 1.0)))
         if len(ids) and tau_c[-1] < m - 1e-12:
-            ends.append((False, ids[-1] if len(ids) else -1, m - 1, 1.0,
-                         (int(lk[-1]), float(ls[-1])) if len(ids) else (0, 0.0)))
+            ends.append((False, ids[-1], m - 1, 1.0, (int(lk[-1]), float(ls[-1]))))
         for at_start, vtx, ke, se, (kv, sv) in ends:
             xe = c.evaluate(ke, se)
             tri_end = _find_child(mesh, base, bd, child_ptr, xe)
@@ -498,24 +674,7 @@ def _cut(base, bd, curves, eps_hat, smoothing, curved, min_area_ratio, max_pass,
                 seg0, s0, seg1, s1 = kv, sv, m - 1, 1.0
             free.append(FreeEnd(ci, at_start, int(vtx), int(seg0), float(s0), int(seg1),
                                 float(s1), (float(xe[0]), float(xe[1])), int(tri_end)))
-
-    vcurve = np.full(nv, -1, dtype=np.int64)
-    vcurve[pts] = curve_of
-    vseg_local = np.full(nv, -1, dtype=np.int64)
-    vseg_local[pts] = loc
-    vs_local = np.zeros(nv)
-    vs_local[pts] = s
-    return AdaptedMesh(
-        mesh=mesh, base=base, curves=curves, eps_hat=eps_hat, parent=parent,
-        child_ptr=child_ptr, node_edge=node_edge.copy(), vertex_segment=vseg_local,
-        vertex_s=vs_local, vertex_curve=vcurve, gamma_f_vertices=tuple(gv),
-        gamma_f_edges=tuple(ge), gamma_f_segment=tuple(gseg), gamma_f_s=tuple(gs),
-        gamma_f_mid_segment=tuple(gmseg), gamma_f_mid_s=tuple(gms), free_ends=tuple(free),
-        shift_edges=rec_e.copy(), shift_vertices=rec_v.copy(), shift_eps=rec_t.copy(),
-        cut_edges=cut_e.copy(), cut_eps=tt[cut_e].copy(), cut_action=action[cut_e].copy(),
-        n_chain_breaks=int(breaks), chord_misses=int(misses),
-        n_straightened=int(n_straightened),
-    )
+    return free
 
 
 _JAC_X = np.array([[0, 0], [1, 0], [0, 1], [0.5, 0], [0.5, 0.5], [0, 0.5], [1 / 3, 1 / 3],
@@ -556,10 +715,12 @@ def _keep_cells_valid(X, tri, tri_edges, edges, mid, ce):
 
 def _ends_as_vertices(X, tri, parent, chains, curves, on_curve):
     """Each open curve's ends not reached by its chain become chain vertices
-    (:func:`valvepetsc.cutcell.ends.insert_end`).  Returns the new positions, triangles,
-    parents and chains."""
+    (:func:`valvepetsc.cutcell.ends.insert_end`).  A chain end shared with another curve
+    does not move; within ``MERGE_TOL`` of the curve end it stands for it (two tips
+    meeting).  Returns the new positions, triangles, parents and chains."""
     chains = list(chains)
     on = np.asarray(on_curve, dtype=bool)
+    shared = np.bincount(np.concatenate([ch.ids for ch in chains]), minlength=len(X)) > 1
 
     def grow(on, n):
         return np.concatenate([on, np.zeros(n - len(on), dtype=bool)])
@@ -576,17 +737,29 @@ def _ends_as_vertices(X, tri, parent, chains, curves, on_curve):
                 continue
             ke, se = (0, 0.0) if at_start else (m - 1, 1.0)
             v = ids[end]
-            got = insert_end(X, tri, parent, on, v, c.evaluate(ke, se))
+            xe = c.evaluate(ke, se)
+            if shared[v] and np.linalg.norm(X[v] - xe) <= MERGE_TOL * _size_at(X, tri, v):
+                lk, ls = lk.copy(), ls.copy()
+                lk[end], ls[end] = ke, se
+                continue
+            got = insert_end(X, tri, parent, on, v, xe, hold=shared)
             if got is None:
                 continue
             X, tri, parent, w, _ = got
             on = grow(on, len(X))
+            shared = grow(shared, len(X))
             on[w] = True
             if w == v:  # the chain's end vertex moved onto the end: its new place
                 ids, lk, ls = (ids[1:], lk[1:], ls[1:]) if at_start else (ids[:-1], lk[:-1], ls[:-1])
             ids, lk, ls = _extend(ids, lk, ls, w, ke, se, at_start)
-        chains[ci] = (ids, lk, ls)
+        chains[ci] = _Chain(ids, lk, ls)
     return X, tri, parent, chains
+
+
+def _size_at(X, tri, v):
+    """The mesh size at vertex v: its longest edge."""
+    t = tri[(tri == v).any(axis=1)]
+    return float(np.max(np.linalg.norm(X[t] - X[v], axis=2)))
 
 
 def _extend(ids, lk, ls, v, k, s, at_start):

@@ -117,11 +117,12 @@ def _is_boundary_vertex(tri, around, w):
     return bool(np.any(counts == 1))
 
 
-def insert_end(X, tri, parent, on_curve, v, xe):
+def insert_end(X, tri, parent, on_curve, v, xe, hold=None):
     """Make ``xe`` a vertex next to chain vertex ``v`` (see the module doc).
 
     ``X`` (nv, 2) positions, ``tri`` (nt, 3) ccw triangles, ``parent`` (nt,) base
-    triangle of each, ``on_curve`` (nv,) whether a vertex lies on γ^s.  Returns
+    triangle of each, ``on_curve`` (nv,) whether a vertex lies on γ^s, ``hold`` (nv,)
+    vertices that may not move (``v`` too: on another curve as well).  Returns
     (X, tri, parent, vertex at xe, how) with ``how`` one of ``"moved"`` (the vertex may be
     ``v``), ``"edge"``, ``"cell"``; or ``None`` when ``xe`` lies in no triangle around
     ``v``.
@@ -139,7 +140,7 @@ def insert_end(X, tri, parent, on_curve, v, xe):
     options = []  # (min angle, order, result)
     for k in range(3):  # move a vertex of c onto xe
         w = int(tc[k])
-        if w != v and on_curve[w]:
+        if (w != v and on_curve[w]) or (hold is not None and hold[w]):
             continue
         near = np.flatnonzero((tri == w).any(axis=1))
         if _is_boundary_vertex(tri, near, w):

@@ -40,6 +40,10 @@ Our reading of the rule, made robust and deterministic:
   than ``min_area_ratio`` of its base area.  Edges touching a vertex moved in the same
   pass wait for the next pass, which intersects the moved mesh again.  Passes stop when
   nothing moves; the cut edges left then get a new node each, with a reason code.
+* Several curves are cut one after the other (:mod:`valvepetsc.cutcell.adapt`); the
+  vertices on earlier curves are ``locked`` (no ε̂ shift moves them) and their γ^f
+  edges are ``barrier`` edges (never cut: their crossings are dropped, a curve closer
+  to another than ``MERGE_TOL`` shares its chain, see :func:`merge_hits`).
 """
 
 from __future__ import annotations
@@ -67,6 +71,11 @@ END_TOL = 1e-9
 # an edge end this close (relative) to a collinear segment is a vertex hit; covers the
 # quadratic between nodes within END_TOL (its Lagrange basis sums to at most 1.25)
 ALONG_TOL = 2.0 * END_TOL
+# a vertex on an earlier curve this close (relative to its longest edge, plus how far
+# that curve bulges from its γ^f chords there) to a later curve lies on both: where two
+# leaflets touch, their γ^f is one chain (the fluid between them squeezed out); the
+# graze rule (NEAR_TOL) then drops the later curve's crossings next to it
+MERGE_TOL = NEAR_TOL
 
 
 @njit(cache=True)
@@ -143,7 +152,36 @@ def _eps_movable(t, a, b, on_seg, eps_hat):
 
 
 @njit(cache=True)
-def edge_cuts(P, E, S, sbox, on_seg, on_s, ebound, end_g, end_s, seg_next, eps_hat):
+def merge_hits(P, S, sbox, locked, reach, on_seg, on_s, closed):
+    """Vertices on other curves within ``reach`` (per vertex) of γ^s.
+
+    Each such ``locked`` vertex becomes a vertex hit of this curve at its closest place
+    (in place on ``on_seg``, ``on_s``) without moving: it stays on its first curve.  Not
+    beyond an open curve's ends (closest place at an end): an end is a vertex of its own.
+    """
+    m = S.shape[0]
+    for v in range(P.shape[0]):
+        if not locked[v] or on_seg[v] >= 0:
+            continue
+        x, y = P[v, 0], P[v, 1]
+        tol = reach[v]
+        best = tol * tol
+        for g in range(S.shape[0]):
+            if (x < sbox[g, 0] - tol or x > sbox[g, 2] + tol
+                    or y < sbox[g, 1] - tol or y > sbox[g, 3] + tol):
+                continue
+            s, _, _, d2 = _closest_on_segment(S, g, x, y)
+            if d2 <= best:
+                best = d2
+                on_seg[v] = g
+                on_s[v] = s
+        if not closed and ((on_seg[v] == 0 and on_s[v] <= 0.0)
+                           or (on_seg[v] == m - 1 and on_s[v] >= 1.0)):
+            on_seg[v] = -1
+
+
+@njit(cache=True)
+def edge_cuts(P, E, S, sbox, on_seg, on_s, ebound, end_g, end_s, seg_next, eps_hat, barrier):
     """First intersection of every edge with γ^s away from its ends.
 
     Vertex hits (intersections at an edge end) are recorded in ``on_seg``/``on_s``
@@ -151,8 +189,9 @@ def edge_cuts(P, E, S, sbox, on_seg, on_s, ebound, end_g, end_s, seg_next, eps_h
     ends; those on a wall edge (``ebound``) are intersections of it, and γ^s points
     next to them are taken as the end.  ``seg_next`` (M,) is the segment following
     each along its curve (−1 at an open end); ``eps_hat`` decides between a stretch's
-    first intersection and the curve end it runs to (see the module doc).  Returns
-    cut (ne,) bool, t (ne,), seg (ne,), s (ne,).
+    first intersection and the curve end it runs to (see the module doc); ``barrier``
+    (ne,) edges of earlier curves' γ^f are never cut.  Returns cut (ne,) bool, t (ne,),
+    seg (ne,), s (ne,).
     """
     ne = E.shape[0]
     M = S.shape[0]
@@ -223,6 +262,8 @@ def edge_cuts(P, E, S, sbox, on_seg, on_s, ebound, end_g, end_s, seg_next, eps_h
                         ss_st[e, i] = s
                         tt_st[e, i] = t
                 continue
+            if barrier[e]:
+                n = 0
             for i in range(n):
                 s = r0 if i == 0 else r1
                 px, py = _eval(S, g, s)
@@ -297,9 +338,11 @@ def edge_cuts(P, E, S, sbox, on_seg, on_s, ebound, end_g, end_s, seg_next, eps_h
             tt[e] = t
             sg[e] = end_g[k]
             ss[e] = end_s[k]
-    # an edge running along γ^s between two of its points is not cut (it is γ^f)
+    # an edge running along γ^s between two of its points is not cut (it is γ^f), nor
+    # is another curve's γ^f
     for e in range(ne):
-        if cut[e] and along[e] and on_seg[E[e, 0]] >= 0 and on_seg[E[e, 1]] >= 0:
+        if cut[e] and (barrier[e] or (along[e] and on_seg[E[e, 0]] >= 0
+                                      and on_seg[E[e, 1]] >= 0)):
             cut[e] = False
     return cut, tt, sg, ss
 
@@ -325,9 +368,10 @@ def _shape_ok(P, T, v2t_ptr, v2t_idx, area0, v, x, y, min_ratio):
 
 
 @njit(cache=True)
-def _block_reason(P, T, E, S, v2t_ptr, v2t_idx, area0, vkind, ebound, on_seg, e, v, g, s, min_ratio):
+def _block_reason(P, T, E, S, v2t_ptr, v2t_idx, area0, vkind, ebound, on_seg, locked, e, v, g,
+                  s, min_ratio):
     """0 if vertex v may move onto (g, s) along edge e, else the NODE_* reason."""
-    if on_seg[v] >= 0:
+    if on_seg[v] >= 0 or locked[v]:
         return NODE_LOCKED
     if vkind[v] == 2 or (vkind[v] == 1 and not ebound[e]):
         return NODE_WALL
@@ -339,10 +383,11 @@ def _block_reason(P, T, E, S, v2t_ptr, v2t_idx, area0, vkind, ebound, on_seg, e,
 
 @njit(cache=True)
 def apply_eps_rule(P, T, E, S, sbox, eps_hat, vkind, ebound, v2t_ptr, v2t_idx, area0,
-                   min_ratio, on_seg, on_s, max_pass, end_g, end_s, seg_next):
+                   min_ratio, on_seg, on_s, max_pass, end_g, end_s, seg_next, locked, barrier):
     """Shift vertices onto γ^s by the ε̂ rule (in place on P, on_seg, on_s).
 
-    ``end_g``, ``end_s``, ``seg_next`` : the open-curve ends and the segment order (see
+    ``end_g``, ``end_s``, ``seg_next`` : the open-curve ends and the segment order;
+    ``locked`` (nv,) vertices on earlier curves, ``barrier`` (ne,) their γ^f edges (see
     :func:`edge_cuts`).
 
     Returns the final cuts (cut, t, seg, s, action per edge) and the shift records
@@ -355,7 +400,7 @@ def apply_eps_rule(P, T, E, S, sbox, eps_hat, vkind, ebound, v2t_ptr, v2t_idx, a
     rec_t = np.empty(nv)
     nrec = 0
     cut, tt, sg, ss = edge_cuts(P, E, S, sbox, on_seg, on_s, ebound, end_g, end_s, seg_next,
-                               eps_hat)
+                               eps_hat, barrier)
     for _ in range(max_pass):
         key = np.full(ne, 2.0)
         for e in range(ne):
@@ -376,7 +421,7 @@ def apply_eps_rule(P, T, E, S, sbox, eps_hat, vkind, ebound, v2t_ptr, v2t_idx, a
                 continue
             v = a if tt[e] < eps_hat else b
             if _block_reason(P, T, E, S, v2t_ptr, v2t_idx, area0, vkind, ebound, on_seg,
-                             e, v, sg[e], ss[e], min_ratio) != 0:
+                             locked, e, v, sg[e], ss[e], min_ratio) != 0:
                 continue
             x, y = _eval(S, sg[e], ss[e])
             if vkind[v] == 1:
@@ -396,7 +441,7 @@ def apply_eps_rule(P, T, E, S, sbox, eps_hat, vkind, ebound, v2t_ptr, v2t_idx, a
         if nmoved == 0:
             break
         cut, tt, sg, ss = edge_cuts(P, E, S, sbox, on_seg, on_s, ebound, end_g, end_s, seg_next,
-                               eps_hat)
+                                    eps_hat, barrier)
     action = np.full(ne, -1, dtype=np.int64)
     for e in range(ne):
         if not cut[e]:
@@ -404,7 +449,7 @@ def apply_eps_rule(P, T, E, S, sbox, eps_hat, vkind, ebound, v2t_ptr, v2t_idx, a
         if tt[e] < eps_hat or tt[e] > 1.0 - eps_hat:
             v = E[e, 0] if tt[e] < eps_hat else E[e, 1]
             r = _block_reason(P, T, E, S, v2t_ptr, v2t_idx, area0, vkind, ebound, on_seg,
-                              e, v, sg[e], ss[e], min_ratio)
+                              locked, e, v, sg[e], ss[e], min_ratio)
             action[e] = r if r != 0 else NODE
         else:
             action[e] = NODE

@@ -1,0 +1,110 @@
+"""Cut-cell adapter with two γ^s curves meeting within ε̂ of each other (issue 13).
+
+Two leaflets touching, tips meeting on the axis, the fluid between them squeezed out:
+curve pairs at decreasing distances (1e-1 h … 0, touching, crossing by 1e-9), along a
+line of the mesh (the mirror line of a mirror-symmetric base mesh) and across it.  The
+adapted mesh must stay valid (all areas positive, conforming, Euler characteristic) with
+every curve an unbroken γ^f chain, shared with the earlier curve where the two are
+within ``MERGE_TOL`` of each other.
+"""
+
+import numpy as np
+import pytest
+
+from valvepetsc.cutcell import Curve, SmoothingOptions, adapt
+from valvepetsc.cutcell.adapt import SAG_CAP
+from valvepetsc.cutcell.intersect import MERGE_TOL
+from valvepetsc.cutcell.testing import leaflet_to_wall, open_curve, rect_mesh
+
+BASE = rect_mesh(16, 16)  # mirror-symmetric about y = 1/2 (alternating diagonals)
+H = 1.0 / 16
+HMAX = np.sqrt(2.0) * H  # the longest base edge
+DISTANCES = [1e-1 * H, 3e-2 * H, 1e-2 * H, 1e-3 * H, 1e-4 * H, 1e-8 * H, 0.0, -1e-9]
+
+
+def maxabs(x):
+    x = np.asarray(x)
+    return float(np.abs(x).max()) if x.size else 0.0
+
+
+def areas(m):
+    p = m.points[m.triangles]
+    d1, d2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    return 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
+
+
+def check_pair(base, am, ends):
+    """Valid mesh; each curve one chain on it (shared vertices: on the earlier curve and
+    within MERGE_TOL h of this one); shared edges marked; the ends reached."""
+    m = am.mesh
+    cnt = np.bincount(m.tri_edges.ravel(), minlength=m.ne)
+    assert set(np.unique(cnt)) <= {1, 2}
+    assert np.all((cnt == 1) == (m.edge_tags > 0))
+    assert m.nv - m.ne + m.nt == base.nv - base.ne + base.nt
+    a = areas(m)
+    assert np.all(a > 0)
+    assert a.sum() == pytest.approx(areas(base).sum(), rel=1e-12)
+    assert am.n_chain_breaks == 0 and am.chord_misses == 0
+    # how far the curves bulge from their γ^f chords (the curved midside nodes on γ^s)
+    ge = np.concatenate(am.gamma_f_edges)
+    sag = min(maxabs(m.midpoints[ge] - 0.5 * m.points[m.edges[ge]].sum(axis=1)), SAG_CAP * HMAX)
+    edge_curves = {}
+    for ci, c in enumerate(am.curves):
+        v, e = am.gamma_f_vertices[ci], am.gamma_f_edges[ci]
+        assert np.all(e >= 0) and len(e) == max(len(v) - 1, 0)
+        tau = am.gamma_f_segment[ci] + am.gamma_f_s[ci]
+        assert np.all(np.diff(tau) > 0)
+        dist = np.linalg.norm(m.points[v] - c.evaluate(am.gamma_f_segment[ci], am.gamma_f_s[ci]), axis=1)
+        own = am.vertex_curve[v] == ci
+        assert np.all(dist[own] <= 1e-12)
+        assert np.all(dist[~own] <= MERGE_TOL * HMAX + sag)
+        for k in np.flatnonzero(~own):  # a shared vertex lies on its first curve
+            cf = am.curves[am.vertex_curve[v[k]]]
+            assert np.min(np.linalg.norm(cf.closest_point(m.points[v[k]])[2] - m.points[v[k]])) <= 1e-12
+        w = v[1:]
+        assert np.array_equal(np.sort(m.edges[e], axis=1), np.sort(np.column_stack([v[:-1], w]), axis=1))
+        for i, ei in enumerate(e):
+            assert am.gamma_f_shared[ci][i] == (int(ei) in edge_curves)
+            edge_curves.setdefault(int(ei), ci)
+    if ends == "vertex":  # the ends reached, or one just beyond MERGE_TOL of the other curve
+        for fe in am.free_ends:
+            other = am.curves[1 - fe.curve]
+            gap = np.linalg.norm(other.closest_point(np.array(fe.point))[2] - fe.point)
+            assert gap <= 2 * MERGE_TOL * HMAX + sag
+
+
+def parallel(y0, d):
+    c1 = Curve.from_polyline(np.linspace([0.1, y0 + d / 2], [0.9, y0 + d / 2], 13))
+    c2 = Curve.from_polyline(np.linspace([0.13, y0 - d / 2], [0.87, y0 - d / 2], 11))
+    return c1, c2
+
+
+def mirror_tips(d):
+    top = leaflet_to_wall((0.5, 1.0), (0.43, 0.5 + d / 2), 0.2, 0.3, 10)
+    bottom = Curve(np.column_stack([top.nodes[:, 0], 1.0 - top.nodes[:, 1]]))
+    return top, bottom
+
+
+def bent(d):
+    """A bent leaflet (curvature radius 20 h) and a copy moved off by d, other nodes."""
+    a, b = np.array([0.12, 0.41]), np.array([0.88, 0.63])
+    c1 = open_curve(a, b, 0.05, 1, 14)
+    nrm = np.array([a[1] - b[1], b[0] - a[0]]) / np.linalg.norm(b - a)
+    u = np.linspace(0.0, 1.0, 25)[2:-2, None]
+    return c1, Curve(a + u * (b - a) + (0.05 * np.sin(np.pi * u) - d) * nrm)
+
+
+CASES = {"parallel on a mesh line": lambda d: parallel(0.5, d),
+         "parallel across cells": lambda d: parallel(0.5 + 0.37 * H, d),
+         "mirror tips": mirror_tips,
+         "bent, off the mesh": bent}
+
+
+@pytest.mark.parametrize("ends", ["vertex", "cut"])
+@pytest.mark.parametrize("smoothed", [False, True])
+@pytest.mark.parametrize("d", DISTANCES)
+@pytest.mark.parametrize("case", CASES)
+def test_two_curves_close(case, d, smoothed, ends):
+    curves = CASES[case](d)
+    am = adapt(BASE, curves, 0.2, smoothing=SmoothingOptions() if smoothed else None, ends=ends)
+    check_pair(BASE, am, ends)
