@@ -269,3 +269,43 @@ def read_msh(path: str | os.PathLike) -> TriMesh:
     midpoints = mesh.midpoints.copy()
     midpoints[pos] = msh.points[mid_nodes, :2]
     return mesh.replace(midpoints=midpoints)
+
+
+def mirrored(mesh: TriMesh, part: str) -> TriMesh:
+    """The mesh and its mirror image across the straight boundary part ``part`` (y = const).
+
+    The vertices on ``part`` are shared; ``part`` becomes interior; the other parts keep
+    their names (each the union of both halves); curved edges are mirrored too.  The base
+    mesh of a symmetric two-leaflet channel from a half-channel mesh (issue 13).
+    """
+    tid = mesh.tag(part)
+    on = np.unique(mesh.edges[mesh.edge_tags == tid].ravel())
+    y0 = mesh.points[on, 1]
+    if not np.all(y0 == y0[0]):
+        raise MeshError(f"boundary '{part}' is not a line y = const")
+    y0 = float(y0[0])
+    new = np.full(mesh.nv, -1, dtype=np.int64)
+    off = np.setdiff1d(np.arange(mesh.nv), on)
+    new[off] = mesh.nv + np.arange(len(off))
+    new[on] = on
+    image = mesh.points[off] * [1.0, -1.0] + [0.0, 2.0 * y0]
+    points = np.vstack([mesh.points, image])
+    tri = np.vstack([mesh.triangles, new[mesh.triangles][:, ::-1]])
+    boundary = {}
+    for name, t in mesh.tag_names.items():
+        if t != tid:
+            e = mesh.edges[mesh.edge_tags == t]
+            boundary[name] = np.vstack([e, new[e]])
+    ids = {n: t for n, t in mesh.tag_names.items() if t != tid}
+    out = from_triangles(points, tri, boundary, tag_ids=ids)
+    # midside nodes: each edge's own, or its mirror image's
+    nmax = out.nv + 1
+    key = np.sort(new[mesh.edges], axis=1) @ [nmax, 1]
+    okey = out.edges @ [nmax, 1]
+    mid = out.midpoints.copy()
+    pos = np.searchsorted(okey, mesh.edges @ [nmax, 1])
+    mid[pos] = mesh.midpoints
+    pos = np.searchsorted(okey, key)
+    mid[pos] = mesh.midpoints * [1.0, -1.0] + [0.0, 2.0 * y0]
+    return TriMesh(out.points, out.triangles, out.edges, out.tri_edges, mid, out.edge_tags,
+                   out.tag_names)

@@ -8,6 +8,8 @@ every curve an unbroken γ^f chain, shared with the earlier curve where the two 
 within ``MERGE_TOL`` of each other.
 """
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -33,7 +35,7 @@ def areas(m):
     return 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
 
 
-def check_pair(base, am, ends):
+def check_pair(base, am, ends, hmax=HMAX):
     """Valid mesh; each curve one chain on it (shared vertices: on the earlier curve and
     within MERGE_TOL h of this one); shared edges marked; the ends reached."""
     m = am.mesh
@@ -47,7 +49,7 @@ def check_pair(base, am, ends):
     assert am.n_chain_breaks == 0 and am.chord_misses == 0
     # how far the curves bulge from their γ^f chords (the curved midside nodes on γ^s)
     ge = np.concatenate(am.gamma_f_edges)
-    sag = min(maxabs(m.midpoints[ge] - 0.5 * m.points[m.edges[ge]].sum(axis=1)), SAG_CAP * HMAX)
+    sag = min(maxabs(m.midpoints[ge] - 0.5 * m.points[m.edges[ge]].sum(axis=1)), SAG_CAP * hmax)
     edge_curves = {}
     for ci, c in enumerate(am.curves):
         v, e = am.gamma_f_vertices[ci], am.gamma_f_edges[ci]
@@ -57,7 +59,7 @@ def check_pair(base, am, ends):
         dist = np.linalg.norm(m.points[v] - c.evaluate(am.gamma_f_segment[ci], am.gamma_f_s[ci]), axis=1)
         own = am.vertex_curve[v] == ci
         assert np.all(dist[own] <= 1e-12)
-        assert np.all(dist[~own] <= MERGE_TOL * HMAX + sag)
+        assert np.all(dist[~own] <= MERGE_TOL * hmax + sag)
         for k in np.flatnonzero(~own):  # a shared vertex lies on its first curve
             cf = am.curves[am.vertex_curve[v[k]]]
             assert np.min(np.linalg.norm(cf.closest_point(m.points[v[k]])[2] - m.points[v[k]])) <= 1e-12
@@ -70,7 +72,7 @@ def check_pair(base, am, ends):
         for fe in am.free_ends:
             other = am.curves[1 - fe.curve]
             gap = np.linalg.norm(other.closest_point(np.array(fe.point))[2] - fe.point)
-            assert gap <= 2 * MERGE_TOL * HMAX + sag
+            assert gap <= 2 * MERGE_TOL * hmax + sag
 
 
 def parallel(y0, d):
@@ -108,3 +110,49 @@ def test_two_curves_close(case, d, smoothed, ends):
     curves = CASES[case](d)
     am = adapt(BASE, curves, 0.2, smoothing=SmoothingOptions() if smoothed else None, ends=ends)
     check_pair(BASE, am, ends)
+    if case == "parallel on a mesh line" and abs(d) <= MERGE_TOL * H:  # one shared chain
+        assert np.sum(am.gamma_f_shared[1]) >= 10
+
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+
+
+def test_mirrored_mesh():
+    from valvepetsc.mesh import mirrored
+
+    half = rect_mesh(6, 3, ly=0.5, jitter=0.2, seed=2)
+    full = mirrored(half, "bottom")
+    assert full.nv == 2 * half.nv - 7 and full.nt == 2 * half.nt
+    assert areas(full).sum() == pytest.approx(2 * areas(half).sum(), rel=1e-14)
+    assert np.all(areas(full) > 0) and "bottom" not in full.tag_names
+    cnt = np.bincount(full.tri_edges.ravel(), minlength=full.ne)
+    assert np.all((cnt == 1) == (full.edge_tags > 0))
+    top = full.edges[full.edge_tags == full.tag("top")]
+    assert sorted(np.unique(full.points[top, 1])) == [-0.5, 0.5]
+
+
+@pytest.mark.parametrize("name, build, part", [
+    ("curve_tip_on_axis", "slab", "axis"),  # 5.1: the tip on the axis
+    ("curve_along_axis_t0342", "mitral_coarse", "axis"),  # 5.2: ~1 mm along the axis
+    ("curve_along_axis_t0343", "mitral_coarse", "axis"),
+])
+@pytest.mark.parametrize("dy", [None, 0.0, -1e-9])
+def test_mirror_leaflets_on_the_mirrored_mesh(tmp_path, name, build, part, dy):
+    """A saved FSI curve in contact with the axis and its mirror image, on the mirrored
+    base mesh: the two leaflets touch where the half-model's leaflet touched the axis
+    (dy: the contact nodes at y = ±1e-28 as saved, exactly 0, or crossing by 1e-9)."""
+    pytest.importorskip("gmsh")
+    from valvepetsc import geometry
+    from valvepetsc.mesh import mirrored, read_msh
+
+    half = read_msh(geometry.build(build, tmp_path / f"{build}.msh"))
+    full = mirrored(half, part)
+    nodes = np.load(DATA / f"{name}.npy")
+    if dy is not None:
+        nodes[np.abs(nodes[:, 1]) < 1e-20, 1] = dy / 2
+    image = nodes * [1.0, -1.0]
+    am = adapt(full, [Curve(nodes), Curve(image)], 0.2, SmoothingOptions(layers=2), ends="vertex")
+    h = np.sqrt(2 * areas(full).max())
+    check_pair(full, am, "vertex", hmax=h)
+    if dy is None or dy == 0.0:  # touching: the chains meet at a shared vertex at least
+        assert len(np.intersect1d(*am.gamma_f_vertices)) >= 1
