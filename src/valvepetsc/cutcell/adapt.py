@@ -14,6 +14,26 @@ to contain the chord joining them.  Chain edge ``i`` of curve ``c`` joins
 curves); an entry −1 in ``gamma_f_edges`` would mark a pair with no edge between them
 (counted in ``n_chain_breaks``; none for curves resolved by the mesh).
 
+**Several curves** (leaflets, issue 13) are cut one after the other, each into the mesh
+the ones before it left (:func:`_cut_curve`); smoothing, curving and the free ends come
+once, after the last.  The vertices on earlier curves are locked (no ε̂ shift moves them)
+and their γ^f edges are never cut again, so a later curve closer than an element to an
+earlier one is still cut (thin cells between the two, the fluid film between two
+leaflets).  Where the two meet — touching, crossing by round-off, tips meeting — a
+vertex of the earlier curve within ``MERGE_TOL`` × its longest edge of the later one
+(plus how far the earlier curve bulges from its chords there, up to ``SAG_CAP`` × that
+edge) lies on both (a *shared* vertex: at its place on the earlier curve, within that
+reach of the later), and the later curve's crossings next to it are dropped.  Consecutive
+shared vertices are joined by the earlier curve's γ^f edge: the two chains then run along
+one chain of edges, flagged in ``gamma_f_shared`` for the later curve, so that the
+coupling ties that stretch to one curve only (the fluid between the leaflets is squeezed
+out; the other leaflet is held there by the leaflet–leaflet contact, not the fluid).  A
+curve end within the reach of a shared chain end is that vertex (two tips meeting).
+Limit, measured on the synthetic pairs of ``tests/unit/test_cutcell_pair.py``: a curve
+end just beyond the reach of the other curve (within 2 × ``MERGE_TOL`` h) may stay a
+free end; curves bending on the scale of an element (radius ≲ 2 h) closer than their
+chords' bulge may break γ^f (``n_chain_breaks``, the time loop then retries the step).
+
 Deterministic: no hashing, sorts are stable, the kernels run sequentially, so every MPI
 rank builds the same mesh from the same input.
 """
@@ -73,7 +93,8 @@ class AdaptedMesh:
         base triangle t are ``child_ptr[t]:child_ptr[t + 1]``.
     node_edge : (nv − nv_base,) base edge split by each new vertex.
     vertex_segment, vertex_s : (nv,) place on γ^s of each vertex (segment local to its
-        curve, −1 if the vertex is not on γ^s); vertex_curve : (nv,) its curve or −1.
+        curve, −1 if the vertex is not on γ^s); vertex_curve : (nv,) its curve or −1 (for
+        a shared vertex the curve it lies on, the earlier one).
     gamma_f_vertices, gamma_f_edges : per curve, the ordered chain (see module doc).
     gamma_f_segment, gamma_f_s : per curve, the place on γ^s of each chain vertex.
     gamma_f_mid_segment, gamma_f_mid_s : per curve, the place of each edge's midside node.
@@ -84,6 +105,8 @@ class AdaptedMesh:
     n_chain_breaks, chord_misses : diagnostics, zero when γ^f is one chain per curve.
     n_straightened : γ^f edges whose midside node was pulled back off γ^s because the
         projection would fold a neighbouring cell (thin cut cells next to a bulging γ^s).
+    gamma_f_shared : per curve, (n_edges,) bool: the chain edge is γ^f of an earlier
+        curve too (merged curves, see the module doc); its midside node lies on that one.
     """
 
     mesh: TriMesh
@@ -390,6 +413,45 @@ def _cut(base, bd, curves, eps_hat, smoothing, curved, min_area_ratio, max_pass,
     same &= np.all(X[np.minimum(b, nv0 - 1)] == base.points[np.minimum(b, nv0 - 1)], axis=1)
     mid[same] = base.midpoints[parent_edge[same]]
 
+    gf = _gamma_f(X, edges, keys, nmax, mid, curves, chains, curved)
+    gv, ge, gseg, gs, gmseg, gms, gshared, curved_e, breaks = gf
+
+    n_straightened = 0
+    if curved_e:
+        n_straightened = _keep_cells_valid(X, tri, tri_edges, edges, mid, np.asarray(curved_e))
+    mesh = TriMesh(X, tri, edges, tri_edges, mid, tags, MappingProxyType(dict(base.tag_names)))
+    free = _free_ends(mesh, base, bd, child_ptr, curves, chains)
+
+    # a vertex's place is on the curve it was cut for, not one it was merged into
+    vcurve = np.full(nv, -1, dtype=np.int64)
+    vseg_local = np.full(nv, -1, dtype=np.int64)
+    vs_local = np.zeros(nv)
+    for ci, (ids, lk, ls) in enumerate(chains):
+        lock = locks[ci]
+        own = ~lock[np.minimum(ids, len(lock) - 1)] | (ids >= len(lock))
+        vcurve[ids[own]], vseg_local[ids[own]], vs_local[ids[own]] = ci, lk[own], ls[own]
+    cat = np.concatenate
+    return AdaptedMesh(
+        mesh=mesh, base=base, curves=curves, eps_hat=eps_hat, parent=parent,
+        child_ptr=child_ptr, node_edge=node_edge.copy(), vertex_segment=vseg_local,
+        vertex_s=vs_local, vertex_curve=vcurve, gamma_f_vertices=tuple(gv),
+        gamma_f_edges=tuple(ge), gamma_f_segment=tuple(gseg), gamma_f_s=tuple(gs),
+        gamma_f_mid_segment=tuple(gmseg), gamma_f_mid_s=tuple(gms), free_ends=tuple(free),
+        shift_edges=cat([p.shifts[0] for p in passes]),
+        shift_vertices=cat([p.shifts[1] for p in passes]),
+        shift_eps=cat([p.shifts[2] for p in passes]),
+        cut_edges=cat([p.cut_e for p in passes]), cut_eps=cat([p.eps for p in passes]),
+        cut_action=cat([p.action for p in passes]),
+        n_chain_breaks=int(breaks), chord_misses=int(sum(p.misses for p in passes)),
+        n_straightened=int(n_straightened), gamma_f_shared=tuple(gshared),
+    )
+
+
+def _gamma_f(X, edges, keys, nmax, mid, curves, chains, curved):
+    """γ^f of every curve: the edges joining consecutive chain points (−1: a break), the
+    places of their midside nodes on γ^s, projected there (in place on ``mid``) if
+    ``curved`` (§4.1.3), and which edges an earlier curve's γ^f holds already (shared:
+    merged curves; curved for the earlier curve only)."""
     gv, ge, gseg, gs, gmseg, gms, gshared = [], [], [], [], [], [], []
     curved_e = []
     breaks = 0
@@ -429,35 +491,7 @@ def _cut(base, bd, curves, eps_hat, smoothing, curved, min_area_ratio, max_pass,
         gms.append(ms)
         gshared.append(shared)
 
-    n_straightened = 0
-    if curved_e:
-        n_straightened = _keep_cells_valid(X, tri, tri_edges, edges, mid, np.asarray(curved_e))
-    mesh = TriMesh(X, tri, edges, tri_edges, mid, tags, MappingProxyType(dict(base.tag_names)))
-    free = _free_ends(mesh, base, bd, child_ptr, curves, chains)
-
-    # a vertex's place is on the curve it was cut for, not one it was merged into
-    vcurve = np.full(nv, -1, dtype=np.int64)
-    vseg_local = np.full(nv, -1, dtype=np.int64)
-    vs_local = np.zeros(nv)
-    for ci, (ids, lk, ls) in enumerate(chains):
-        lock = locks[ci]
-        own = ~lock[np.minimum(ids, len(lock) - 1)] | (ids >= len(lock))
-        vcurve[ids[own]], vseg_local[ids[own]], vs_local[ids[own]] = ci, lk[own], ls[own]
-    cat = np.concatenate
-    return AdaptedMesh(
-        mesh=mesh, base=base, curves=curves, eps_hat=eps_hat, parent=parent,
-        child_ptr=child_ptr, node_edge=node_edge.copy(), vertex_segment=vseg_local,
-        vertex_s=vs_local, vertex_curve=vcurve, gamma_f_vertices=tuple(gv),
-        gamma_f_edges=tuple(ge), gamma_f_segment=tuple(gseg), gamma_f_s=tuple(gs),
-        gamma_f_mid_segment=tuple(gmseg), gamma_f_mid_s=tuple(gms), free_ends=tuple(free),
-        shift_edges=cat([p.shifts[0] for p in passes]),
-        shift_vertices=cat([p.shifts[1] for p in passes]),
-        shift_eps=cat([p.shifts[2] for p in passes]),
-        cut_edges=cat([p.cut_e for p in passes]), cut_eps=cat([p.eps for p in passes]),
-        cut_action=cat([p.action for p in passes]),
-        n_chain_breaks=int(breaks), chord_misses=int(sum(p.misses for p in passes)),
-        n_straightened=int(n_straightened), gamma_f_shared=tuple(gshared),
-    )
+    return gv, ge, gseg, gs, gmseg, gms, gshared, curved_e, breaks
 
 
 def _follow_ends(X, base, bd, curves):
