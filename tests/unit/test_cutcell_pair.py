@@ -18,21 +18,12 @@ from valvepetsc.cutcell.adapt import SAG_CAP
 from valvepetsc.cutcell.intersect import MERGE_TOL
 from valvepetsc.cutcell.testing import leaflet_to_wall, open_curve, rect_mesh
 
+from test_cutcell import areas, maxabs  # noqa: E402  (tests/unit is on the path)
+
 BASE = rect_mesh(16, 16)  # mirror-symmetric about y = 1/2 (alternating diagonals)
 H = 1.0 / 16
 HMAX = np.sqrt(2.0) * H  # the longest base edge
 DISTANCES = [1e-1 * H, 3e-2 * H, 1e-2 * H, 1e-3 * H, 1e-4 * H, 1e-8 * H, 0.0, -1e-9]
-
-
-def maxabs(x):
-    x = np.asarray(x)
-    return float(np.abs(x).max()) if x.size else 0.0
-
-
-def areas(m):
-    p = m.points[m.triangles]
-    d1, d2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
-    return 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
 
 
 def check_pair(base, am, ends, hmax=HMAX):
