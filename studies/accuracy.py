@@ -109,11 +109,12 @@ class Study:
         the probes) and its tip by ``dy``; the last step's loads."""
         run = self.fsi_run
         mesh = self._mesh("channel", {**run.mesh.params, "h": h})
-        (ax, ay), (tx, ty) = run.solid.attach, run.solid.tip
-        solid = replace(run.solid, attach=(ax + dx, ay), tip=(tx + dx, ty + dy))
+        (leaflet,) = run.leaflets
+        (ax, ay), (tx, ty) = leaflet.attach, leaflet.tip
+        solid = replace(leaflet, attach=(ax + dx, ay), tip=(tx + dx, ty + dy))
         probes = {k: (x + dx, y) for k, (x, y) in run.probes.items()}
         folder = self.out / "runs" / f"fsi_h{_fmt(h)}_dx{_fmt(dx)}_dy{_fmt(dy)}"
-        run = replace(run, mesh=mesh, solid=solid, probes=probes, output=folder)
+        run = replace(run, mesh=mesh, leaflets=(solid,), probes=probes, output=folder)
 
         def compute():
             sim = FSISimulation(run, MPI.COMM_SELF, verbose=False)
@@ -124,7 +125,7 @@ class Study:
             length = math.dist(solid.attach, solid.tip)
             return {"h": h, "dx": dx, "dy": dy, "dp": last["dp"], "F_x": last["F_x"], "F_y": last["F_y"],
                     "triangles": last["triangles"], "coupling_edges": last["coupling_edges"],
-                    "short_mm": 1e3 * (n_seg - cp.sigma[-1]) * length / n_seg,
+                    "short_mm": 1e3 * (n_seg - cp.tau[-1]) * length / n_seg,
                     "tip_move_um": 1e6 * math.dist((last["tip_x"], last["tip_y"]), solid.tip),
                     "halvings": sum(r["dt"] < run.time.dt * (1 - 1e-9) for r in rows),
                     "newton_its": sum(r["newton_its"] for r in rows)}

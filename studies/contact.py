@@ -42,10 +42,10 @@ def case(path: str, name: str, dx: float = 0.0, level: int = 0, t_end: float | N
         f = 0.5 ** level
         params = {"h_zone": 1.25e-3 * f, "h_far": 4.0e-3 * f}
         mesh = replace(mesh, file=OUT / "meshes" / f"slab_l{level}.msh", params=params)
-    s = run.solid
+    (s,) = run.leaflets
     time = run.time if t_end is None else replace(run.time, t_end=t_end)
     return replace(run, name=name, output=OUT / name, mesh=mesh, snapshots=(), time=time,
-                   solid=replace(s, attach=(s.attach[0] + dx, s.attach[1]), tip=(s.tip[0] + dx, s.tip[1])))
+                   leaflets=(replace(s, attach=(s.attach[0] + dx, s.attach[1]), tip=(s.tip[0] + dx, s.tip[1])),))
 
 
 def result(run) -> dict:

@@ -254,10 +254,17 @@ class Post:
     D: float = 1.0
     pressure_points: tuple = ()
     reference: Mapping[str, float] = field(default_factory=dict)
-    flux_x: float | None = None  # vertical section x = flux_x for the flux / leakage
+    flux_x: tuple[float, ...] = ()  # vertical sections x = flux_x for the flux / leakage, one
+    # per leaflet (downstream of it, upstream of the next); ``flux_x = "13 cm"``: one
 
 
 REFERENCE_KEYS = ("c_D", "c_L", "dp", "St", "c_D_max", "c_L_max")
+
+
+def _sections(t: "_Table") -> tuple[float, ...]:
+    v = t.get("flux_x", [])
+    where = f"{t.where}.flux_x"
+    return tuple(quantity(x, "length", where) for x in v) if isinstance(v, list) else (quantity(v, "length", where),)
 
 
 def _post(t: "_Table") -> Post:
@@ -270,27 +277,65 @@ def _post(t: "_Table") -> Post:
     post = Post(t.get("forces", None, str), t.q("U_mean", "velocity", 1.0, positive=True),
                 t.q("D", "length", 1.0, positive=True),
                 tuple(tuple(quantity(c, "length", f"{t.where}.pressure_points") for c in p) for p in pts),
-                MappingProxyType(ref), t.q("flux_x", "length", None))
+                MappingProxyType(ref), _sections(t))
     t.done()
     return post
 
 
+SHAPES = ("straight", "centreline", "mesh")
+
+
 @dataclass(frozen=True)
-class Solid:
-    """The leaflet: a straight Q2 strip, a parallelogram whose coupled long side runs from
-    ``attach`` (on a wall) to ``tip``; the other long side is that side shifted by
-    ``shift`` along the wall (so the attachment edge lies on the wall), its width normal
-    to the strip equal to ``thickness``.  ``coupled``: the long side carrying γ^s (and
-    γ^c); ``clamp``: the solid part with u_s = 0 (Eq. 20)."""
+class Muscle:
+    """The papillary muscle of §5.2 as a rigid rod from its leaflet's tip to a point A that
+    slides along the wall line through its start ``A`` and may not pass x = ``stop``
+    (:mod:`valvepetsc.muscle`)."""
+
+    A: tuple[float, float]
+    stop: float
+    scaling: float | None = None
+
+
+@dataclass(frozen=True)
+class Leaflet:
+    """One leaflet (``[solid]``, or one entry of ``[[solid]]``): a Q2 mesh given by one of
+    three shapes (:mod:`valvepetsc.leaflets` places it):
+
+    ``straight``    a parallelogram strip whose long side ``right`` runs from ``attach`` (on
+                    a wall) to ``tip``, the other long side that one shifted along the wall
+                    (the attachment edge lies on the wall), its width normal to the strip
+                    ``thickness``;
+    ``centreline``  a strip of width ``thickness`` around the smooth curve through the
+                    points ``centreline`` (a natural cubic spline in chord length, from the
+                    attachment point on a wall to the tip), its cross-sections parallel to
+                    the wall at the attachment (a straight centre-line gives the straight
+                    strip); parts ``attachment``, ``tip``, ``left``, ``right``;
+    ``mesh``        a gmsh file ``mesh`` of 9-node quadrilaterals whose named physical
+                    lines are the parts.
+
+    ``G`` the shear modulus; ``coupled`` the part carrying γ^s; ``clamp`` the part with
+    u_s = 0 (Eq. 20); ``contact`` the parts forming γ^c against the run's contact wall
+    (default: the coupled side, §5.1); ``muscle`` its papillary muscle (§5.2) or None.
+    """
 
     G: float
-    attach: tuple[float, float]
-    tip: tuple[float, float]
-    thickness: float
+    shape: str
+    attach: tuple[float, float] | None = None
+    tip: tuple[float, float] | None = None
+    centreline: tuple[tuple[float, float], ...] = ()
+    mesh: Path | None = None
+    thickness: float | None = None
     n_along: int = 20
     n_across: int = 2
     coupled: str = "right"
     clamp: str = "attachment"
+    contact: tuple[str, ...] | None = None
+    muscle: Muscle | None = None
+
+    @property
+    def contact_parts(self) -> tuple[str, ...]:
+        """The parts forming γ^c (§4.3)."""
+        return (self.coupled,) if self.contact is None else self.contact
 
 
 @dataclass(frozen=True)
@@ -300,17 +345,6 @@ class Contact:
     wall: str | None = None
     scaling: float | None = None  # complementarity c of Eq. 15's row, default G (moves no
     # converged state, only Newton's path)
-
-
-@dataclass(frozen=True)
-class Muscle:
-    """The papillary muscle of §5.2 as a rigid rod from the leaflet tip to a point A that
-    slides along the wall line through its start ``A`` and may not pass x = ``stop``
-    (:mod:`valvepetsc.muscle`)."""
-
-    A: tuple[float, float]
-    stop: float
-    scaling: float | None = None
 
 
 @dataclass(frozen=True)
@@ -343,14 +377,13 @@ class Run:
     petsc: Mapping[str, Any]
     post: Post
     raw: Mapping[str, Any]
-    solid: Solid | None = None
+    leaflets: tuple[Leaflet, ...] = ()
     contact: Contact = Contact()
     cutcell: CutCell = CutCell()
     checkpoint: Checkpoint = Checkpoint()
     probes: Mapping[str, tuple] = field(default_factory=dict)
     snapshots: tuple[float, ...] = ()
     solid_case: SolidCase | None = None  # experiment "solid" (then mesh and fluid are None)
-    muscle: Muscle | None = None
 
 
 EXPERIMENTS = ("fluid", "fsi", "solid")
@@ -362,15 +395,65 @@ def _point(v: Any, where: str) -> tuple[float, float]:
     return tuple(quantity(c, "length", where) for c in v)
 
 
-def _solid(t: _Table) -> Solid:
-    n_along, n_across = t.get("n_along", 20, int), t.get("n_across", 2, int)
-    if n_along < 1 or n_across < 1:
-        raise ConfigError(f"{t.where}: n_along and n_across must be ≥ 1")
-    s = Solid(t.q("G", "pressure", positive=True), _point(t.get("attach"), f"{t.where}.attach"),
-              _point(t.get("tip"), f"{t.where}.tip"), t.q("thickness", "length", positive=True),
-              n_along, n_across, t.get("coupled", "right", str), t.get("clamp", "attachment", str))
+def _muscle(t: _Table) -> Muscle:
+    m = Muscle(_point(t.get("A"), f"{t.where}.A"), t.q("stop", "length"),
+               t.q("scaling", "pressure", None, positive=True))
+    t.done()
+    if m.stop <= m.A[0]:
+        raise ConfigError(f"{t.where}.stop: must lie downstream of A (x > {m.A[0]})")
+    return m
+
+
+def _leaflet(t: _Table, muscle: _Table | None = None) -> Leaflet:
+    """One leaflet table; ``muscle`` the old top-level ``[muscle]`` of a single ``[solid]``."""
+    given = [k for k, keys in (("straight", ("attach", "tip")), ("centreline", ("centreline",)),
+                               ("mesh", ("mesh",))) if any(x in t.data for x in keys)]
+    if len(given) != 1:
+        raise ConfigError(f"{t.where}: give the shape by exactly one of 'attach'/'tip' (straight), "
+                          f"'centreline' or 'mesh'" + (f", not {' and '.join(given)}" if given else ""))
+    shape = given[0]
+    kw: dict[str, Any] = {}
+    if shape == "straight":
+        kw["attach"], kw["tip"] = _point(t.get("attach"), f"{t.where}.attach"), _point(t.get("tip"), f"{t.where}.tip")
+    elif shape == "centreline":
+        pts = t.get("centreline", kind=list)
+        if len(pts) < 2:
+            raise ConfigError(f"{t.where}.centreline: expected at least two points [x, y]")
+        kw["centreline"] = tuple(_point(p, f"{t.where}.centreline[{i}]") for i, p in enumerate(pts))
+        if any(a == b for a, b in zip(kw["centreline"], kw["centreline"][1:])):
+            raise ConfigError(f"{t.where}.centreline: two consecutive points coincide")
+    else:
+        kw["mesh"] = Path(t.get("mesh", kind=str))
+    if shape != "mesh":
+        kw["thickness"] = t.q("thickness", "length", positive=True)
+        kw["n_along"], kw["n_across"] = t.get("n_along", 20, int), t.get("n_across", 2, int)
+        if kw["n_along"] < 1 or kw["n_across"] < 1:
+            raise ConfigError(f"{t.where}: n_along and n_across must be ≥ 1")
+    contact = t.get("contact", None, list)
+    if contact is not None and not all(isinstance(c, str) for c in contact):
+        raise ConfigError(f"{t.where}.contact: expected a list of part names")
+    if "muscle" in t.data:
+        if muscle is not None:
+            raise ConfigError(f"{t.where}.muscle: the muscle is given twice (also as [muscle])")
+        muscle = t.sub("muscle")
+    s = Leaflet(t.q("G", "pressure", positive=True), shape, **kw, coupled=t.get("coupled", "right", str),
+                clamp=t.get("clamp", "attachment", str), contact=None if contact is None else tuple(contact),
+                muscle=None if muscle is None else _muscle(muscle))
     t.done()
     return s
+
+
+def _leaflets(top: _Table) -> tuple[Leaflet, ...]:
+    """``[solid]`` (one leaflet, its muscle in ``[muscle]``) or ``[[solid]]`` (one table each)."""
+    v = top.get("solid")
+    muscle = top.sub("muscle") if "muscle" in top.data else None
+    if isinstance(v, list):
+        if muscle is not None:
+            raise ConfigError(f"{top.where}.muscle: with [[solid]], give each leaflet's muscle as [solid.muscle]")
+        if not v:
+            raise ConfigError(f"{top.where}.solid: no leaflet")
+        return tuple(_leaflet(t) for t in _tables(top, "solid"))
+    return (_leaflet(top.sub("solid"), muscle),)
 
 
 def _cutcell(t: _Table) -> CutCell:
@@ -660,8 +743,10 @@ def load(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Run:
         else:
             time = Time(False, tt.q("dt", "time", positive=True), tt.q("t_end", "time", positive=True),
                         tt.get("scheme", "euler", str), tt.get("save_every", 1, int))
-            if time.scheme not in ("euler", "bdf2"):
-                raise ConfigError(f"{tt.where}.scheme: unknown '{time.scheme}' (use euler, bdf2)")
+            schemes = ("euler",) if experiment == "fsi" else ("euler", "bdf2")
+            if time.scheme not in schemes:
+                raise ConfigError(f"{tt.where}.scheme: '{time.scheme}' is not available for {experiment} runs "
+                                  f"(use {', '.join(schemes)})")
             if time.save_every < 1:
                 raise ConfigError(f"{tt.where}.save_every: must be ≥ 1")
         tt.done()
@@ -678,18 +763,11 @@ def load(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Run:
     if experiment == "fsi":
         if time.steady:
             raise ConfigError(f"{path}.time: an fsi run is time-dependent (steady = false)")
-        extra["solid"] = _solid(top.sub("solid"))
+        extra["leaflets"] = _leaflets(top)
         ct = top.sub("contact", {})
         extra["contact"] = Contact(ct.get("wall", None, str), ct.q("scaling", "pressure", None, positive=True))
         ct.done()
         extra["cutcell"] = _cutcell(top.sub("cutcell", {}))
-        if "muscle" in top.data:
-            mu = top.sub("muscle")
-            extra["muscle"] = Muscle(_point(mu.get("A"), f"{mu.where}.A"), mu.q("stop", "length"),
-                                     mu.q("scaling", "pressure", None, positive=True))
-            mu.done()
-            if extra["muscle"].stop <= extra["muscle"].A[0]:
-                raise ConfigError(f"{mu.where}.stop: must lie downstream of A (x > {extra['muscle'].A[0]})")
         ck = top.sub("checkpoint", {})
         restart = ck.get("restart", None, str)
         extra["checkpoint"] = Checkpoint(ck.get("every", 100, int), None if restart is None else Path(restart))

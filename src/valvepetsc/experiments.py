@@ -16,7 +16,7 @@ def simulation(run: Run):
 
         return FSISimulation(run)
     if run.experiment == "solid":
-        from valvepetsc.solid import SolidSimulation
+        from valvepetsc.solid_run import SolidSimulation
 
         return SolidSimulation(run)
     raise AssertionError(run.experiment)  # config.load rejects unknown experiments

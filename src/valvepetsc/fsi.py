@@ -16,7 +16,7 @@ the same material points of γ^s:
     λ rows        ∫_γf μ · (u^f − u^s)  (G^f_fsi, G^s_fsi = transposes)
 
 A quadrature point of a γ^f edge is located on γ^s by interpolating the curve parameter
-σ = segment + s linearly between the edge's two ends (every γ^f vertex lies on γ^s);
+τ = segment + s linearly between the edge's two ends (every γ^f vertex lies on γ^s);
 γ^f stays where the step began while the solid moves to x^{n+1}: the coupling ties
 material points, consistent with u_s = Δx/Δt.
 
@@ -41,26 +41,28 @@ N_QUAD = 4  # Gauss points per γ^f edge: exact for the P1 × P2 products on str
 
 
 class Coupling:
-    """γ^f of one adapted mesh, tied to the solid side ``side`` (one curve).
+    """γ^f of one curve of an adapted mesh, tied to the coupled side of one solid body.
 
     Parameters
     ----------
-    adapted : the adapted fluid mesh M* of this step (curve 0 is the coupled side).
+    adapted : the adapted fluid mesh M* of this step.
     solid : the solid mesh; ``side`` the name of its coupled boundary part (γ^s).
-    xn : (nn, 2) solid configuration at tⁿ (γ^s as cut).
     free_end : add the free-end point multiplier where γ^s ends inside a triangle.
+    body : the body's index, which is also its curve's index in ``adapted`` and its block
+        in the layout's ``us`` and ``lf`` fields.
     """
 
     def __init__(self, adapted: AdaptedMesh, solid: SolidMesh, side: str, free_end: bool = True,
-                 continuous: bool = False):
+                 continuous: bool = False, body: int = 0):
         self.adapted = adapted
         self.continuous = continuous
+        self.body = body
         self.chain_nodes = solid.part(side).nodes  # solid nodes along γ^s, 2m + 1
         mesh = adapted.mesh
-        self.vertices = np.asarray(adapted.gamma_f_vertices[0], dtype=np.int64)
-        self.edges = np.asarray(adapted.gamma_f_edges[0], dtype=np.int64)
-        sigma = np.asarray(adapted.gamma_f_segment[0], float) + np.asarray(adapted.gamma_f_s[0])
-        self.sigma = sigma  # curve parameter of each chain vertex
+        self.vertices = np.asarray(adapted.gamma_f_vertices[body], dtype=np.int64)
+        self.edges = np.asarray(adapted.gamma_f_edges[body], dtype=np.int64)
+        self.tau = np.asarray(adapted.gamma_f_segment[body], float) + np.asarray(adapted.gamma_f_s[body])
+        # τ: curve parameter (segment + s) of each chain vertex
         self.n_edges = len(self.edges)
         if np.any(self.edges < 0):
             raise CutCellError(f"γ^f has {int(np.sum(self.edges < 0))} break(s): no fluid edge "
@@ -68,7 +70,7 @@ class Coupling:
         self.ends = None
         if free_end:
             for fe in adapted.free_ends:
-                if fe.curve == 0 and not fe.at_start and fe.triangle >= 0 and \
+                if fe.curve == body and not fe.at_start and fe.triangle >= 0 and \
                         (fe.segment1 + fe.s1) - (fe.segment0 + fe.s0) > 1e-9:
                     self.ends = fe
         self.n_line = 2 * len(self.vertices) if continuous else 4 * self.n_edges
@@ -97,7 +99,7 @@ class Coupling:
         """Coupling elements: dofs (ne, nd) and the constant matrices A (ne, nd, nd)."""
         xi, N, ds = self._trace_rule()
         fn = self.edge_nodes()
-        seg, s = self.adapted.edge_places(0, xi)
+        seg, s = self.adapted.edge_places(self.body, xi)
         Ns, _ = q2.edge_tabulate(s.ravel())
         Ns = Ns.reshape(*s.shape, 3)
         lo = seg.min(axis=1)
@@ -126,11 +128,10 @@ class Coupling:
             A[:, rs[:, None], rl[None, :]] = -Msl
             A[:, rl[:, None], rf[None, :]] = Mf.transpose(0, 2, 1)
             A[:, rl[:, None], rs[None, :]] = -Msl.transpose(0, 2, 1)
-        udofs = (layout.offset["uf"] + 2 * fn[:, :, None] + np.arange(2)).reshape(-1, nf)
-        sdofs = np.where(snodes[:, :, None] >= 0, layout.offset["us"] + 2 * snodes[:, :, None]
-                         + np.arange(2), -1).reshape(-1, ns)
+        udofs = layout.dofs("uf", fn).reshape(-1, nf)
+        sdofs = np.where(snodes[:, :, None] >= 0, layout.dofs("us", snodes, self.body), -1).reshape(-1, ns)
         stride = 2 if self.continuous else 4
-        ldofs = layout.offset["lf"] + stride * np.arange(self.n_edges)[:, None] + np.arange(4)
+        ldofs = layout.dofs("lf", stride * np.arange(self.n_edges)[:, None] + np.arange(4), self.body)
         dofs = np.hstack([udofs, sdofs, ldofs]).astype(np.int64)
         disabled = np.isin(udofs[:, [0, 1, 2, 3]], fluid_dirichlet)  # (ne, 4): (start, end) × c
         return dofs, A, np.unique(ldofs[disabled])
@@ -169,9 +170,9 @@ class Coupling:
             A[0, 16 + c, rf] = phi[0]
             A[0, 14 + c, 16 + c] = -1.0
             A[0, 16 + c, 14 + c] = -1.0
-        ud = (layout.offset["uf"] + 2 * nodes[:, None] + np.arange(2)).ravel()
-        sd = layout.offset["us"] + 2 * tip + np.arange(2)
-        ld = layout.offset["lf"] + self.n_line + np.arange(2)
+        ud = layout.dofs("uf", nodes).ravel()
+        sd = layout.dofs("us", tip, self.body)
+        ld = layout.dofs("lf", self.n_line + np.arange(2), self.body)
         dofs = np.concatenate([ud, sd, ld])[None].astype(np.int64)
         carried = np.abs(phi[0]) > 1e-12
         disabled = [ld[c] for c in range(2)

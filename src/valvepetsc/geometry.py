@@ -410,7 +410,7 @@ def channel_plate(
 ) -> Path:
     """Write :func:`channel` with the leaflet as a body-fitted no-slip hole (issue 9).
 
-    The hole is the parallelogram the FSI runs build (``timestepping.leaflet``): one
+    The hole is the parallelogram the FSI runs build (``leaflets.straight``): one
     long side runs from ``attach`` (on the wall y = height) to ``tip``, the other is
     that side shifted along the wall by ``thickness`` · |tip − attach| / |Δy|, so the
     width normal to the strip is ``thickness`` and the attachment edge lies on the wall.

@@ -1,14 +1,17 @@
 """Global numbering of the six unknown fields of §4.5 and their PETSc index sets.
 
 The global vector is field-contiguous in the order ``uf pf us ps lf lc``; a field's
-local index ``i`` is global ``offset[name] + i``.  Rows are owned in contiguous blocks
-(PETSc's default split), so a rank's ownership range cuts across fields.
+local index ``i`` is global ``offset[name] + i``.  The solid fields (``us ps lf lc``)
+hold one contiguous block per body (leaflet), in body order (§4.5 with several solids):
+:meth:`Layout.dofs` numbers a body's nodes, cells or multipliers in one place.  Rows are
+owned in contiguous blocks (PETSc's default split), so a rank's ownership range cuts
+across fields.
 """
 
 from __future__ import annotations
 
 from types import MappingProxyType
-from typing import Mapping
+from typing import Mapping, Sequence
 
 from mpi4py import MPI
 from petsc4py import PETSc
@@ -16,17 +19,29 @@ from petsc4py import PETSc
 import numpy as np
 
 FIELDS = ("uf", "pf", "us", "ps", "lf", "lc")
+#: Fields with one block per body.
+BODY_FIELDS = ("us", "ps", "lf", "lc")
+#: Dofs per node (velocities), per cell (P1disc pressures) or per multiplier.
+WIDTH = MappingProxyType({"uf": 2, "pf": 3, "us": 2, "ps": 3, "lf": 1, "lc": 1})
 
 
 class Layout:
-    """Sizes, offsets and ownership of the fields (§4.5).  Collective on ``comm``."""
+    """Sizes, offsets and ownership of the fields (§4.5).  Collective on ``comm``.
 
-    def __init__(self, sizes: Mapping[str, int], comm: MPI.Comm = MPI.COMM_WORLD):
+    ``sizes[f]`` is the size of field ``f``; for the body fields it may be a sequence,
+    the sizes of the bodies' blocks (a plain number: one body).
+    """
+
+    def __init__(self, sizes: Mapping[str, int | Sequence[int]], comm: MPI.Comm = MPI.COMM_WORLD):
         unknown = set(sizes) - set(FIELDS)
         if unknown:
             raise KeyError(f"unknown fields {sorted(unknown)}; fields are {FIELDS}")
         self.comm = comm
-        self.sizes = MappingProxyType({f: int(sizes.get(f, 0)) for f in FIELDS})
+        blocks = {f: tuple(int(b) for b in np.atleast_1d(sizes.get(f, 0))) for f in FIELDS}
+        if any(len(blocks[f]) > 1 for f in FIELDS if f not in BODY_FIELDS):
+            raise KeyError(f"only the fields {BODY_FIELDS} have blocks per body")
+        self.blocks = MappingProxyType(blocks)
+        self.sizes = MappingProxyType({f: sum(b) for f, b in blocks.items()})
         off, n = {}, 0
         for f in FIELDS:
             off[f] = n
@@ -41,6 +56,21 @@ class Layout:
     @property
     def n_owned(self) -> int:
         return self.r1 - self.r0
+
+    def block(self, name: str, body: int = 0) -> slice:
+        """Global index range of body ``body``'s block of field ``name``."""
+        b = self.blocks[name]
+        start = self.offset[name] + sum(b[:body])
+        return slice(start, start + (b[body] if body < len(b) else 0))
+
+    def dofs(self, name: str, items, body: int = 0) -> np.ndarray:
+        """Global dofs of field ``name`` at ``items`` (nodes, cells or multipliers, local to
+        the body's block): shape ``items.shape + (WIDTH[name],)``, or ``items.shape`` for
+        one-dof items; node ``a``, component ``i`` → ``WIDTH a + i`` in the block."""
+        items = np.asarray(items, dtype=np.int64)
+        w = WIDTH[name]
+        start = self.block(name, body).start
+        return start + items if w == 1 else start + w * items[..., None] + np.arange(w)
 
     def field_slice(self, name: str) -> slice:
         """Global index range of a field."""

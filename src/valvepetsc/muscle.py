@@ -5,9 +5,9 @@ Our model (the paper gives no equations for Ω^sp): a rigid rod of length ℓ fr
 leaflet's tip node P (a free pivot) to A = (a, y_A), A sliding without friction along
 the wall line y = y_A (one unknown: its velocity u_A along x, a^{n+1} = aⁿ + Δt u_A), the
 stop a ≤ a_stop a contact constraint.  The muscle does not interact with the fluid (the
-paper couples only the leaflet; a chorda is thin).  Unknowns: u_A (the last ``us`` dof),
-the rod multiplier μ and the stop multiplier λ_A (the last two ``lc`` dofs).  Residual
-rows, with d = P − A at tⁿ⁺¹ and g = (|d|² − ℓ²)/(2ℓ):
+paper couples only the leaflet; a chorda is thin).  Unknowns: u_A (the last dof of its
+leaflet's ``us`` block), the rod multiplier μ and the stop multiplier λ_A (the last two of
+its ``lc`` block).  Residual rows, with d = P − A at tⁿ⁺¹ and g = (|d|² − ℓ²)/(2ℓ):
 
     tip rows   + 2 μ d                       (rod force on the leaflet)
     A row      − 2 μ d_x + λ_A                (rod force, stop force pushing A back)
@@ -64,7 +64,8 @@ class ChordTerm:
 
     Parameters
     ----------
-    layout : a Layout whose ``us`` field ends with u_A and ``lc`` ends with (μ, λ_A).
+    layout : a Layout whose ``us`` and ``lc`` blocks of body ``body`` (the leaflet the muscle
+        is pinned to) end with u_A and with (μ, λ_A).
     tip : solid node number of the pivot P; ``xn`` (nn, 2) the solid at tⁿ.
     a_n, y_A : A's position at tⁿ on the wall line y = y_A.
     ell : rod length; ``a_stop`` the stop (A may not pass it in +x).
@@ -72,12 +73,11 @@ class ChordTerm:
     """
 
     def __init__(self, layout, tip: int, xn: np.ndarray, a_n: float, y_A: float, ell: float,
-                 a_stop: float, c: float, dt: float):
-        us0, lc0 = layout.offset["us"], layout.offset["lc"]
-        self.uA = us0 + layout.sizes["us"] - 1
-        self.mu = lc0 + layout.sizes["lc"] - 2
-        self.dofs = np.array([[us0 + 2 * tip, us0 + 2 * tip + 1, self.uA, self.mu, self.mu + 1]],
-                             dtype=np.int64)
+                 a_stop: float, c: float, dt: float, body: int = 0):
+        self.body = body
+        self.uA = layout.block("us", body).stop - 1
+        self.mu = layout.block("lc", body).stop - 2
+        self.dofs = np.array([[*layout.dofs("us", tip, body), self.uA, self.mu, self.mu + 1]], dtype=np.int64)
         self.P_n = np.array(xn[tip], dtype=np.float64)
         self.a_n, self.y_A, self.ell, self.a_stop = float(a_n), float(y_A), float(ell), float(a_stop)
         self.c, self.dt = float(c), float(dt)

@@ -16,18 +16,17 @@ Solid state: ``us`` holds u_s node-interleaved (node a, component i → ``2 a + 
 = x^n + Δt u_s.  ``ps`` holds 3 coefficients per quad, ``lc`` one multiplier per γ^c node.
 
 :func:`quasi_static` is a load-stepping driver (quasi-static Eq. 4 with Δt = 1, so u_s is
-the displacement increment of a step) used by the tests and :class:`SolidSimulation`, the
-``solid`` experiment of a run file (``valvepetsc run runs/solid_demo.toml``).
+the displacement increment of a step) used by the tests and by
+:class:`valvepetsc.solid_run.SolidSimulation`, the ``solid`` experiment of a run file
+(``valvepetsc run runs/solid_demo.toml``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
-from time import perf_counter
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Callable, Mapping, NamedTuple, Sequence
+from typing import Callable, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
@@ -38,9 +37,6 @@ from valvepetsc.kernels.contact import contact_nodes
 from valvepetsc.kernels.solid import follower_pressure, neohookean
 from valvepetsc.mesh import MeshError
 from valvepetsc.solidmesh import SolidMesh
-
-if TYPE_CHECKING:
-    from valvepetsc.config import Run, SolidCase
 
 try:  # bad input is a ConfigError where the package defines one
     from valvepetsc.config import ConfigError as _InputError
@@ -57,12 +53,6 @@ def _check_positive(name: str, v: float) -> float:
     if not (v > 0 and np.isfinite(v)):
         raise SolidError(f"{name} must be > 0, got {v}")
     return v
-
-
-def _us_dofs(layout, nodes: np.ndarray) -> np.ndarray:
-    """(len(nodes), 2) global dofs of the solid velocity at ``nodes``."""
-    nodes = np.asarray(nodes, dtype=np.int64)
-    return layout.offset["us"] + 2 * nodes[:, None] + np.arange(2)
 
 
 def residual_scales(mesh: SolidMesh, G: float) -> dict[str, float]:
@@ -108,21 +98,21 @@ class SolidTerm:
     G : shear modulus (> 0).
     xn : (nn, 2) configuration x^n at the start of the step (default: the reference X).
     dt : time step; x^{n+1} = x^n + Δt u_s.
-    layout : object with ``offset["us"]``, ``offset["ps"]`` (a Layout).
+    layout : a Layout; ``body`` the body whose ``us``, ``ps`` blocks this solid fills.
     """
 
     def __init__(self, mesh: SolidMesh, G: float, layout, xn: np.ndarray | None = None,
-                 dt: float = 1.0, quadrature: int = 3):
+                 dt: float = 1.0, quadrature: int = 3, body: int = 0):
         self.mesh = mesh
         self.G = _check_positive("shear modulus G", G)
         self.dt = _check_positive("time step dt", dt)
         self.xn = np.array(mesh.X if xn is None else xn, dtype=np.float64).reshape(mesh.nn, 2)
-        self.us0 = int(layout.offset["us"])
-        self.ps0 = int(layout.offset["ps"])
+        self.us0 = layout.block("us", body).start
+        self.ps0 = layout.block("ps", body).start
         self.gradN, self.dV, self.psi = reference_tables(mesh, quadrature)
         nc = mesh.nc
-        du = (self.us0 + 2 * mesh.quads[:, :, None] + np.arange(2)).reshape(nc, 18)
-        dp = self.ps0 + 3 * np.arange(nc)[:, None] + np.arange(3)
+        du = layout.dofs("us", mesh.quads, body).reshape(nc, 18)
+        dp = layout.dofs("ps", np.arange(nc), body)
         self.dofs = np.ascontiguousarray(np.hstack([du, dp]), dtype=np.int64)
 
     def configuration(self, x: np.ndarray) -> np.ndarray:
@@ -188,7 +178,7 @@ class DeadTraction:
             t = np.broadcast_to(np.asarray(traction, dtype=np.float64).reshape(2), Xq.shape)
         f = np.einsum("q,qa,eq,eqd->ead", w, phi, ds, t) * factor
         self.force = f.reshape(len(edges), 6)
-        self.dofs = _us_dofs(layout, edges.ravel()).reshape(len(edges), 6)
+        self.dofs = layout.dofs("us", edges.ravel()).reshape(len(edges), 6)
 
     def element_arrays(self, x: np.ndarray, cells: np.ndarray, jacobian: bool = True):
         cells = np.asarray(cells, dtype=np.int64)
@@ -209,10 +199,10 @@ class FollowerPressure:
                                         (len(self.edges),)).copy()
         self.dt = _check_positive("time step dt", dt)
         self.xn = np.array(mesh.X if xn is None else xn, dtype=np.float64).reshape(mesh.nn, 2)
-        self.us0 = int(layout.offset["us"])
+        self.us0 = layout.block("us").start
         s, self.w = gauss_line(quadrature)
         self.phi, self.dphi = q2.edge_tabulate(s)
-        self.dofs = _us_dofs(layout, self.edges.ravel()).reshape(len(self.edges), 6)
+        self.dofs = layout.dofs("us", self.edges.ravel()).reshape(len(self.edges), 6)
 
     def element_arrays(self, x: np.ndarray, cells: np.ndarray, jacobian: bool = True):
         cells = np.asarray(cells, dtype=np.int64)
@@ -237,17 +227,18 @@ class ContactTerm:
     ----------
     mesh, parts : the solid mesh and the names of the parts forming γ^c.
     body : rigid surface with ``project(x) → Projection`` (HalfPlane, Line, Circle).
-    layout : a Layout with fields ``us`` and ``lc``.
+    layout : a Layout with fields ``us`` and ``lc``; ``solid`` the index of the solid body
+        (leaflet) whose blocks these are (:meth:`~valvepetsc.layout.Layout.dofs`).
     c : complementarity scaling > 0, force per length² (e.g. G; :func:`build_terms` uses
         G unless the :class:`RigidContact` gives one).  It only weighs λ against c δ where
         both are non-zero, i.e. it moves no converged solution.
     xn, dt : x^n and Δt.
-    first : index of this surface's first multiplier inside ``lc``.
+    first : index of this surface's first multiplier inside the body's ``lc`` block.
     """
 
     def __init__(self, mesh: SolidMesh, parts: str | Sequence[str], body, layout,
                  c: float = 1.0, xn: np.ndarray | None = None, dt: float = 1.0,
-                 first: int = 0):
+                 first: int = 0, solid: int = 0):
         self.mesh = mesh
         self.nodes = mesh.boundary_nodes(parts)  # MeshError for unknown names
         if not hasattr(body, "project"):
@@ -256,15 +247,16 @@ class ContactTerm:
         self.c = _check_positive("contact scaling c", c)
         self.dt = _check_positive("time step dt", dt)
         self.xn = np.array(mesh.X if xn is None else xn, dtype=np.float64).reshape(mesh.nn, 2)
-        self.us0 = int(layout.offset["us"])
-        self.lc0 = int(layout.offset["lc"]) + int(first)
+        self.us0 = layout.block("us", solid).start
+        block = layout.block("lc", solid)
+        self.lc0 = block.start + int(first)
         m = len(self.nodes)
-        if first + m > layout.sizes["lc"]:
-            raise SolidError(f"layout has {layout.sizes['lc']} contact multipliers, "
+        if first + m > block.stop - block.start:
+            raise SolidError(f"layout has {block.stop - block.start} contact multipliers, "
                              f"need {first + m}")
         lc = self.lc0 + np.arange(m)
         self.dofs = np.ascontiguousarray(
-            np.column_stack([_us_dofs(layout, self.nodes), lc]), dtype=np.int64)
+            np.column_stack([layout.dofs("us", self.nodes, solid), lc]), dtype=np.int64)
 
     @property
     def n(self) -> int:
@@ -417,7 +409,7 @@ def dirichlet_rows(mesh: SolidMesh, layout, bcs: Sequence[Displacement], xn: np.
                 np.asarray(bc.value, dtype=np.float64), X.shape), dtype=np.float64)
         u = (X + d - xn[nodes]) / dt
         for comp in bc.components:
-            dofs.append(layout.offset["us"] + 2 * nodes + comp)
+            dofs.append(layout.dofs("us", nodes)[:, comp])
             vals.append(u[:, comp])
     if not dofs:
         return np.zeros(0, np.int64), np.zeros(0)
@@ -440,7 +432,7 @@ def velocity_rows(mesh: SolidMesh, layout, parts: str | Sequence[str], value=(0.
     u = np.asarray(value(X) if callable(value) else np.broadcast_to(
         np.asarray(value, dtype=np.float64), X.shape), dtype=np.float64)
     comps = list(components)
-    dofs = (layout.offset["us"] + 2 * nodes[:, None] + np.asarray(comps)).ravel()
+    dofs = layout.dofs("us", nodes)[:, comps].ravel()
     return dofs.astype(np.int64), u[:, comps].ravel()
 
 
@@ -580,187 +572,3 @@ def quasi_static(problem: SolidProblem, factors: Sequence[float],
         if monitor is not None:
             monitor(st)
     return out
-
-
-# --------------------------------------------------------------------------- output, the solid experiment
-
-
-def write_states(path, mesh: SolidMesh, G: float, states: Sequence[SolidState],
-                 contact_nodes: Sequence[np.ndarray] = (), rank: int = 0) -> None:
-    """XDMF + HDF5 series of load steps on the Quadrilateral_9 mesh (time = load factor).
-
-    Point fields: displacement x − X; cell fields: pressure p (cell-centre value), the
-    Cauchy stress σ_xx, σ_yy, σ_xy and the von Mises stress (averaged over the cell's
-    Gauss points, Eq. 6).  Contact multipliers go to a ``lambda_c`` point field (zero off
-    γ^c); ``contact_nodes`` are the γ^c nodes of each surface (``ContactTerm.nodes``).
-    Rank 0 writes (:class:`valvepetsc.io.XDMFSeries`).
-    """
-    from valvepetsc.io import XDMFSeries
-
-    series = XDMFSeries(path, rank)
-    _, dV, _ = reference_tables(mesh)
-    for st in states:
-        sig = cauchy_stress(mesh, G, st.x, st.p)
-        avg = np.einsum("cqij,cq->cij", sig, dV) / dV.sum(axis=1)[:, None, None]
-        sxx, syy, sxy = avg[:, 0, 0], avg[:, 1, 1], avg[:, 0, 1]
-        vm = np.sqrt(sxx**2 - sxx * syy + syy**2 + 3 * sxy**2)  # in-plane part
-        lam = np.zeros(mesh.nn)
-        for nodes, lm in zip(contact_nodes, st.lam):
-            lam[nodes] = lm
-        series.write(st.factor if np.isfinite(st.factor) else 0.0, st.x, mesh.quads,
-                     {"displacement": st.x - mesh.X, "lambda_c": lam},
-                     {"pressure": st.p[:, 0], "sigma_xx": sxx, "sigma_yy": syy,
-                      "sigma_xy": sxy, "von_mises": vm})
-
-
-def _body(spec) -> object:
-    """The rigid surface of a run file's contact body (:mod:`valvepetsc.config`
-    ``LineBody``, ``HalfPlaneBody``, ``CircleBody``)."""
-    from valvepetsc.config import CircleBody, HalfPlaneBody, LineBody
-    from valvepetsc.contact import Circle, HalfPlane, Line
-
-    if isinstance(spec, LineBody):
-        return Line(spec.p0, spec.p1, spec.side)
-    if isinstance(spec, HalfPlaneBody):
-        return HalfPlane(spec.point, spec.normal)
-    if isinstance(spec, CircleBody):
-        return Circle(spec.centre, spec.radius, spec.inside)
-    raise SolidError(f"unknown rigid body {spec!r}")
-
-
-def build_problem(case: SolidCase) -> SolidProblem:
-    """The :class:`SolidProblem` of a run file's solid settings.
-
-    Raises :class:`~valvepetsc.mesh.MeshError` for a part the strip does not have.
-    """
-    from valvepetsc.solidmesh import strip
-
-    s = case.strip
-    mesh = strip(s.p0, s.p1, s.thickness, s.n_along, s.n_across, s.side)
-    bcs = tuple(Displacement(c.parts, (0.0, 0.0), c.components) for c in case.clamps)
-    loads = tuple(Pressure(ld.part, ld.value) if ld.kind == "pressure" else Traction(ld.part, ld.value)
-                  for ld in case.loads)
-    contacts = tuple(RigidContact(c.parts, _body(c.body), c.c) for c in case.contacts)
-    return SolidProblem(mesh, case.G, bcs, loads, contacts)
-
-
-def load_factors(up: int, down: int = 0) -> list[float]:
-    """Load factors 1/up, 2/up, …, 1, then ``down`` equal steps back to 0."""
-    factors = list(np.linspace(0.0, 1.0, up + 1)[1:])
-    if down:
-        factors += list(np.linspace(1.0, 0.0, down + 1)[1:])
-    return factors
-
-
-class SolidSimulation:
-    """The ``solid`` experiment: quasi-static load stepping (:func:`quasi_static`) of a
-    run file's strip with its clamps, loads and rigid contacts.
-
-    ``run()`` prints one line per load step and writes ``solid.xdmf`` (+ ``.h5``,
-    :func:`write_states`) and ``results.json`` under the run's output folder.  PETSc
-    options take the prefix ``solid_`` (``-solid_snes_monitor``).  Collective on ``comm``.
-    """
-
-    def __init__(self, run: Run, comm=None, verbose: bool = True):
-        from mpi4py import MPI
-
-        from valvepetsc.config import ConfigError
-
-        self.cfg, self.comm, self.verbose = run, comm or MPI.COMM_WORLD, verbose
-        case = run.solid_case
-        try:
-            self.problem = build_problem(case)
-        except (MeshError, ValueError) as e:  # e.g. a part name the strip does not have
-            raise ConfigError(f"{run.path}: {e}") from None
-        self.factors = load_factors(case.up, case.down)
-        self.contact_nodes = [self.problem.mesh.boundary_nodes(c.parts) for c in self.problem.contacts]
-        self.out = Path(run.output)
-
-    def _say(self, msg: str) -> None:
-        if self.verbose and self.comm.rank == 0:
-            print(msg, flush=True)
-
-    def _active(self, st: SolidState) -> list[int]:
-        """Active contact nodes per surface (Eq. 15: λ − c δ ≥ 0)."""
-        G = self.problem.G
-        return [int(np.sum(lam - (G if c.c is None else c.c) * d >= 0))
-                for lam, d, c in zip(st.lam, st.delta, self.problem.contacts)]
-
-    def _report(self, st: SolidState) -> None:
-        dmin = min((float(d.min()) for d in st.delta), default=float("nan"))
-        self._say(f"factor {st.factor:5.3f}: {st.its:3d} Newton its ({st.failed} in failed "
-                  f"solves, {st.cuts} bisections), "
-                  f"active {self._active(st)}, min gap {dmin:+.3e}, residuals "
-                  + " ".join(f"{r:.1e}" for r in st.history))
-
-    def _row(self, st: SolidState) -> dict:
-        tip = self.problem.mesh.boundary_nodes("tip")
-        u_tip = st.x[tip] - self.problem.mesh.X[tip]
-        return {"factor": st.factor, "newton_its": st.its, "failed_its": st.failed,
-                "bisections": st.cuts, "active": self._active(st),
-                "min_gap": min((float(d.min()) for d in st.delta), default=None),
-                "max_lambda": max((float(lam.max()) for lam in st.lam), default=None),
-                "max_tip_displacement": float(np.linalg.norm(u_tip, axis=1).max())}
-
-    def run(self) -> dict:
-        """Step the loads up and back down; write the series and the results.  Collective.
-
-        Raises
-        ------
-        valvepetsc.timestepping.StepFailure
-            If a load step fails after all bisections (the converged steps are written).
-        """
-        from valvepetsc import io
-        from valvepetsc.newton import NewtonFailure
-
-        mesh, rank = self.problem.mesh, self.comm.rank
-        m = sum(len(n) for n in self.contact_nodes)
-        unknowns = 2 * mesh.nn + 3 * mesh.nc + m
-        self._say(f"{self.cfg.name}: {mesh.nc} quads, {unknowns} unknowns, {m} contact nodes, "
-                  f"{self.comm.size} rank(s)")
-        states: list[SolidState] = []
-
-        def monitor(st: SolidState) -> None:
-            states.append(st)
-            self._report(st)
-
-        t0 = perf_counter()
-        try:
-            quasi_static(self.problem, self.factors, self.cfg.petsc, monitor=monitor, comm=self.comm)
-        except NewtonFailure as err:
-            from valvepetsc.timestepping import StepFailure
-
-            failed = self.factors[len(states)]
-            raise StepFailure(f"load step to factor {failed:.3f} failed after bisecting the "
-                              f"increment: {err}; {len(states)} converged step(s) written to "
-                              f"{self.out}") from None
-        finally:
-            write_states(self.out / "solid.xdmf", mesh, self.problem.G, states, self.contact_nodes, rank)
-        wall = perf_counter() - t0
-        rows = [self._row(st) for st in states]
-        gaps = [r["min_gap"] for r in rows if r["min_gap"] is not None]
-        lams = [r["max_lambda"] for r in rows if r["max_lambda"] is not None]
-        results = {"name": self.cfg.name, "experiment": "solid", "quads": mesh.nc,
-                   "unknowns": unknowns, "load_steps": len(rows),
-                   "newton_its": sum(r["newton_its"] for r in rows),
-                   "bisections": sum(r["bisections"] for r in rows),
-                   "max_tip_displacement": max(r["max_tip_displacement"] for r in rows),
-                   "max_lambda": max(lams, default=None), "min_gap": min(gaps, default=None),
-                   "wall_time_s": wall, "steps": rows}
-        if rank == 0:
-            io.write_json(self.out / "results.json", results)
-        self._say(f"{len(states)} load steps in {wall:.2f} s; wrote {self.out / 'solid.xdmf'}")
-        return results
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m valvepetsc.solid RUN.toml [PETSc options]``: ``valvepetsc run RUN.toml …``."""
-    import sys
-
-    from valvepetsc.cli import main as cli_main
-
-    return cli_main(["run", *(sys.argv[1:] if argv is None else argv)])
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -197,6 +197,7 @@ def strip_along(
     n_across: int,
     side: str = "centre",
     tangent: Callable[[np.ndarray], np.ndarray] | None = None,
+    across: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> SolidMesh:
     """Q2 mesh of a (possibly curved) strip of constant ``thickness`` along a centre-line.
 
@@ -208,6 +209,9 @@ def strip_along(
     side : where the strip lies relative to the line and its direction of travel:
         ``"left"``, ``"right"`` or ``"centre"`` (line in the middle).
     tangent : optional vectorised dc/ds; default central differences.
+    across : optional vectorised s → (n, 2) direction of the cross-sections, scaled to a
+        unit distance normal to the line and pointing to its left; default the left normal
+        (cross-sections normal to the line).
 
     Returns
     -------
@@ -229,7 +233,8 @@ def strip_along(
     else:
         t = np.asarray(tangent(s), dtype=np.float64)
     t = t.reshape(na, 2) / np.linalg.norm(t.reshape(na, 2), axis=1)[:, None]
-    nrm = np.column_stack([-t[:, 1], t[:, 0]])  # left normal
+    nrm = np.column_stack([-t[:, 1], t[:, 0]]) if across is None else \
+        np.asarray(across(s), dtype=np.float64).reshape(na, 2)  # left normal
     eta = thickness * (offsets[side] + np.linspace(0.0, 1.0, nc))
     X = (c[None, :, :] + eta[:, None, None] * nrm[None, :, :]).reshape(-1, 2)
 

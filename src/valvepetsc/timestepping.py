@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from time import perf_counter
 from types import MappingProxyType
+from typing import NamedTuple
 
 from mpi4py import MPI
 from petsc4py import PETSc
@@ -25,7 +26,7 @@ import numpy as np
 from valvepetsc import io, newton, post
 from valvepetsc.ale import ale_map
 from valvepetsc.assembly import Assembler, Dirichlet
-from valvepetsc.config import ConfigError, Run
+from valvepetsc.config import ConfigError, Leaflet, Run
 from valvepetsc.contact import HalfPlane
 from valvepetsc.cutcell.adapt import AdaptedMesh, adapt
 from valvepetsc.cutcell.curve import Curve, CutCellError
@@ -36,18 +37,22 @@ from valvepetsc.fluid import (FluidTerm, VelocityConditions, fluid_sizes, natura
                               velocity_scale)
 from valvepetsc.fsi import Coupling, coupling_terms
 from valvepetsc.layout import Layout
+from valvepetsc.leaflets import check_apart, place
 from valvepetsc.mesh import MeshError, TriMesh
 from valvepetsc.petsc import EVENTS
 from valvepetsc.muscle import ChordTerm
 from valvepetsc.solid import ContactTerm, SolidTerm
 from valvepetsc.solid import residual_scales as solid_scales
-from valvepetsc.solidmesh import SolidMesh, from_quads, strip
+from valvepetsc.solidmesh import SolidMesh
 
 MAX_HALVINGS = 3
 HISTORY = ("step", "t", "dt", "tip_x", "tip_y", "contact_active", "contact_force", "gap_min",
            "dp", "F_x", "F_y", "p_tip_min", "q_in", "q_section", "q_swept", "leak", "A_x", "stop_gap", "stop_force",
            "rod_force", "rod_error", "triangles", "coupling_edges",
            "newton_its", "t_adapt", "t_map", "t_assemble", "t_factor", "t_solve", "t_step")
+#: The columns of each leaflet (suffixed ``_i`` for leaflet i ≥ 1).
+BODY_COLUMNS = ("tip_x", "tip_y", "contact_active", "contact_force", "gap_min", "F_x", "F_y", "p_tip_min",
+                "q_section", "q_swept", "leak", "A_x", "stop_gap", "stop_force", "rod_force", "rod_error")
 NO_MUSCLE = dict.fromkeys(("A_x", "stop_gap", "stop_force", "rod_force", "rod_error"), float("nan"))
 #: Newton defaults of the FSI runs (over valvepetsc.petsc.DEFAULTS, under the run file's
 #: [petsc] table and the command line).
@@ -64,29 +69,6 @@ NEWTON = MappingProxyType({
 LU_EVENTS = {"t_factor": ("MatLUFactorSym", "MatLUFactorNum"), "t_solve": ("MatSolve",)}
 
 
-def leaflet(cfg, base: TriMesh) -> SolidMesh:
-    """The Q2 leaflet of a run: a parallelogram strip whose ``coupled`` long side runs from
-    ``attach`` to ``tip`` and whose attachment edge lies along the wall through ``attach``
-    (the other long side is shifted along the wall so that the width is ``thickness``)."""
-    a, b = np.array(cfg.attach), np.array(cfg.tip)
-    d = b - a
-    if abs(d[1]) < 1e-12 * np.linalg.norm(d):
-        raise ConfigError("solid: the leaflet must leave the wall (tip and attach on one level)")
-    w = cfg.thickness * np.linalg.norm(d) / abs(d[1])
-    shift = np.array([w * np.sign(-d[1]), 0.0])  # keeps the map orientation-preserving
-    ref = strip((0.0, 0.0), (1.0, 0.0), 1.0, cfg.n_along, cfg.n_across, side="left")
-    X = a + ref.X[:, :1] * d + ref.X[:, 1:] * shift
-    solid = from_quads(X, ref.quads, {k: p.nodes for k, p in ref.parts.items()})
-    for name in (cfg.coupled, cfg.clamp):
-        solid.part(name)  # MeshError naming the parts
-    lo, hi = base.points.min(axis=0), base.points.max(axis=0)
-    tol = 1e-9 * np.linalg.norm(hi - lo)
-    out = np.flatnonzero(np.any((X < lo - tol) | (X > hi + tol), axis=1))
-    if len(out):
-        raise ConfigError(f"solid: node at {X[out[0]].tolist()} lies outside the fluid domain")
-    return solid
-
-
 def wall_body(mesh: TriMesh, name: str) -> HalfPlane:
     """The straight fluid wall ``name`` as a rigid half-plane, admissible side = the fluid."""
     e = mesh.boundary_edges(name)
@@ -101,19 +83,43 @@ def wall_body(mesh: TriMesh, name: str) -> HalfPlane:
     return HalfPlane(tuple(p[0]), tuple(n))
 
 
+@dataclass(frozen=True, eq=False)
+class Body:
+    """One leaflet of the run, placed: its settings, Q2 mesh, where its nodes sit in the
+    run's configuration ``xs`` (the bodies' nodes one after the other), its γ^c nodes, the
+    tip (the coupled side's last node) and its muscle's rod length ℓ."""
+
+    spec: Leaflet
+    mesh: SolidMesh
+    nodes: slice
+    contact_nodes: np.ndarray
+    tip: int
+    ell: float = float("nan")
+
+    @property
+    def n_us(self) -> int:
+        """Size of its ``us`` block: the nodes' velocities [and the muscle's u_A]."""
+        return 2 * self.mesh.nn + (self.spec.muscle is not None)
+
+    @property
+    def n_lc(self) -> int:
+        """Size of its ``lc`` block: one λ^c per γ^c node [and the muscle's μ, λ_A]."""
+        return len(self.contact_nodes) + 2 * (self.spec.muscle is not None)
+
+
 @dataclass
 class State:
     """Everything a step needs from the previous one (and a checkpoint stores)."""
 
     step: int
     t: float
-    xs: np.ndarray  # (nn, 2) solid configuration xⁿ
-    us: np.ndarray  # (2 nn [+ 1],) last solid velocity (Newton start) [and u_A]
-    ps: np.ndarray  # (3 nc,) solid pressure
-    lc: np.ndarray  # (m,) contact multipliers
+    xs: np.ndarray  # (nn, 2) solid configuration xⁿ, the bodies' nodes one after the other
+    us: np.ndarray  # the ``us`` field: per body its last velocity (Newton start) [and u_A]
+    ps: np.ndarray  # the ``ps`` field: solid pressures
+    lc: np.ndarray  # the ``lc`` field: contact multipliers
     u: np.ndarray  # (n_p2plus(M*), 2) velocity mapped onto M*
     u_grid: np.ndarray  # (n_p2plus(M*), 2) grid velocity on M*
-    a: float = float("nan")  # muscle point A's x at tⁿ
+    a: np.ndarray = None  # (n_bodies,) each muscle's point A's x at tⁿ (nan: no muscle)
     # rates over the last step, the slopes of the Newton start's extrapolation (None: 0)
     dus: np.ndarray | None = None  # (u_sⁿ − u_sⁿ⁻¹)/Δt
     dlc: np.ndarray | None = None  # (λ^cⁿ − λ^cⁿ⁻¹)/Δt
@@ -121,6 +127,20 @@ class State:
 
 
 RATES = ("dus", "dlc", "du")
+
+
+class Step(NamedTuple):
+    """The system of one step on M* (§4.5): layout, terms per leaflet, the assembler (with
+    the Dirichlet rows) and Newton's start."""
+
+    layout: Layout
+    fluid: FluidTerm
+    solids: tuple
+    contacts: tuple  # (): no contact wall
+    couplings: tuple  # (): coupling switched off
+    chords: tuple  # the muscles, each with its leaflet's index ``body``
+    assembler: Assembler
+    x0: np.ndarray
 
 
 class FSISimulation:
@@ -135,49 +155,63 @@ class FSISimulation:
         self.cfg, self.comm, self.verbose = run, comm, verbose
         self.base = load_mesh(run, comm)
         try:
-            self.solid = leaflet(run.solid, self.base)
-            self.body = wall_body(self.base, run.contact.wall) if run.contact.wall else None
+            self.wall = wall_body(self.base, run.contact.wall) if run.contact.wall else None
             for bc in run.bcs:
                 self.base.tag(bc.boundary)
         except MeshError as e:
             raise ConfigError(f"{run.path}: {e}") from None
-        self.side = run.solid.coupled
-        self.contact_nodes = self.solid.boundary_nodes(self.side) if self.body else np.zeros(0, int)
-        self.tip = int(self.solid.part(self.side).nodes[-1])
-        self.muscle = run.muscle
-        if self.muscle is not None:
-            self.ell = float(np.linalg.norm(self.solid.X[self.tip] - np.array(self.muscle.A)))
+        self.bodies = self._place(run.leaflets)
         self.smoothing = SmoothingOptions(layers=run.cutcell.smoothing_layers)
         self.boundary = Boundary(self.base)
         self.out = Path(run.output)
-        # Newton holds each field to its own residual scale (valvepetsc.newton)
+        # Newton holds each field to its own residual scale (valvepetsc.newton): the
+        # largest over the leaflets
         U = velocity_scale(run.bcs, run.fluid.rho)
+        solid = [solid_scales(b.mesh, b.spec.G) for b in self.bodies]
         self.scales = {**residual_scales(self.base, run.fluid.rho, run.fluid.eta, U),
-                       **solid_scales(self.solid, run.solid.G),
-                       "lf": U * float(np.linalg.norm(np.ptp(self.solid.X, axis=0)))}
+                       **{k: max(sc[k] for sc in solid) for k in solid[0]},
+                       "lf": U * max(float(np.linalg.norm(np.ptp(b.mesh.X, axis=0))) for b in self.bodies)}
         self.reuse = newton.Reuse()  # while the cut keeps its topology, so does the pattern
         PETSc.Log.begin()
         if run.checkpoint.restart:
             self.state = self._read_checkpoint(run.checkpoint.restart)
         else:
-            nn, nc, m = self.solid.nn, self.solid.nc, self.muscle is not None
-            self.state = State(0, 0.0, self.solid.X.copy(), np.zeros(2 * nn + m), np.zeros(3 * nc),
-                               np.zeros(len(self.contact_nodes) + 2 * m), None, None,
-                               self.muscle.A[0] if m else float("nan"))
+            B = self.bodies
+            self.state = State(0, 0.0, np.concatenate([b.mesh.X for b in B]), np.zeros(sum(b.n_us for b in B)),
+                               np.zeros(sum(3 * b.mesh.nc for b in B)), np.zeros(sum(b.n_lc for b in B)),
+                               None, None, np.array([b.spec.muscle.A[0] if b.spec.muscle else np.nan for b in B]))
         self.adapted = self._adapt(self.state.xs, initial=self.state.step == 0)
         if self.state.u is None:
             self.state.u = np.zeros((self.adapted.mesh.n_p2plus, 2))
             self.state.u_grid = np.zeros_like(self.state.u)
         self.last: dict = {}
 
+    def _place(self, specs) -> tuple[Body, ...]:
+        """The leaflets in the channel (:mod:`valvepetsc.leaflets`), checked apart."""
+        names = ["solid"] if len(specs) == 1 else [f"solid[{i}]" for i in range(len(specs))]
+        bodies, n0 = [], 0
+        for spec, name in zip(specs, names):
+            mesh = place(spec, self.base, f"{self.cfg.path}: {name}")
+            try:
+                cn = mesh.boundary_nodes(spec.contact_parts) if self.wall else np.zeros(0, int)
+            except MeshError as e:
+                raise ConfigError(f"{self.cfg.path}: {name}: {e}") from None
+            tip = int(mesh.part(spec.coupled).nodes[-1])
+            ell = float(np.linalg.norm(mesh.X[tip] - np.array(spec.muscle.A))) if spec.muscle else float("nan")
+            bodies.append(Body(spec, mesh, slice(n0, n0 + mesh.nn), cn, tip, ell))
+            n0 += mesh.nn
+        check_apart([b.mesh for b in bodies], [f"{self.cfg.path}: {n}" for n in names])
+        return tuple(bodies)
+
     # -- steps of the algorithm -----------------------------------------------------------
     def _adapt(self, xs: np.ndarray, initial: bool = False) -> AdaptedMesh:
-        """Cut the base mesh along γ^s(xs) (§4.1).  A solid outside the fluid at the
-        start is a user error; in contact the coupled side may poke through a wall by
-        round-off, and that piece stays uncoupled."""
-        curve = Curve(xs[self.solid.part(self.side).nodes])
+        """Cut the base mesh along every leaflet's γ^s(xs) (§4.1; curve i is body i's
+        coupled side).  A solid outside the fluid at the start is a user error; in contact
+        the coupled side may poke through a wall by round-off, and that piece stays
+        uncoupled."""
+        curves = [Curve(xs[b.nodes][b.mesh.part(b.spec.coupled).nodes]) for b in self.bodies]
         try:
-            am = adapt(self.base, [curve], self.cfg.cutcell.eps_hat, self.smoothing,
+            am = adapt(self.base, curves, self.cfg.cutcell.eps_hat, self.smoothing,
                        allow_outside=not initial, ends=self.cfg.cutcell.ends)
             if am.n_chain_breaks:  # checked here, so the step that made it is retried
                 raise CutCellError(f"γ^f has {am.n_chain_breaks} break(s): no fluid edge joins "
@@ -189,13 +223,14 @@ class FSISimulation:
             raise
 
     def _system(self, am: AdaptedMesh, st: State, dt: float, t: float, predict: bool = True):
-        """Layout, terms and conditions of one step on M* (§4.5)."""
-        cfg, mesh = self.cfg, am.mesh
+        """Layout, terms and conditions of one step on M* (§4.5), one block per leaflet in
+        the solid fields."""
+        cfg, mesh, B = self.cfg, am.mesh, self.bodies
         cc = cfg.cutcell
-        coupling = Coupling(am, self.solid, self.side, cc.free_end, cc.multiplier == "p1") if cc.coupling else None
-        m = self.muscle is not None
-        sizes = {**fluid_sizes(mesh), "us": 2 * self.solid.nn + m, "ps": 3 * self.solid.nc,
-                 "lf": coupling.size if coupling else 0, "lc": len(self.contact_nodes) + 2 * m}
+        couplings = [Coupling(am, b.mesh, b.spec.coupled, cc.free_end, cc.multiplier == "p1", i)
+                     for i, b in enumerate(B)] if cc.coupling else []
+        sizes = {**fluid_sizes(mesh), "us": [b.n_us for b in B], "ps": [3 * b.mesh.nc for b in B],
+                 "lf": [c.size for c in couplings] or 0, "lc": [b.n_lc for b in B]}
         layout = Layout(sizes, self.comm)
         fluid = FluidTerm(mesh, layout, cfg.fluid.rho, cfg.fluid.eta, dt)
         fluid.u_old, fluid.u_grid = st.u, st.u_grid
@@ -203,27 +238,21 @@ class FSISimulation:
         naturals = natural_terms(mesh, layout, cfg.bcs, cfg.fluid.rho)
         for term in naturals:
             term.t = t
-        solid = SolidTerm(self.solid, cfg.solid.G, layout, st.xs, dt)
-        terms = [fluid, *naturals, solid]
-        contact = None
-        if self.body is not None:
-            c = cfg.contact.scaling or cfg.solid.G
-            contact = ContactTerm(self.solid, self.side, self.body, layout, c, st.xs, dt)
-            terms.append(contact)
-        chord = None
-        if m:
-            mc = self.muscle
-            chord = ChordTerm(layout, self.tip, st.xs, st.a, mc.A[1], self.ell, mc.stop,
-                              mc.scaling or cfg.solid.G, dt)
-            terms.append(chord)
-        disabled = np.zeros(0, np.int64)
-        if coupling:
-            cterms, disabled = coupling_terms(coupling, layout, vbc.dofs)
+        solids = [SolidTerm(b.mesh, b.spec.G, layout, st.xs[b.nodes], dt, body=i) for i, b in enumerate(B)]
+        contacts = [ContactTerm(b.mesh, b.spec.contact_parts, self.wall, layout, cfg.contact.scaling or b.spec.G,
+                                st.xs[b.nodes], dt, solid=i) for i, b in enumerate(B)] if self.wall else []
+        chords = [ChordTerm(layout, b.tip, st.xs[b.nodes], st.a[i], b.spec.muscle.A[1], b.ell, b.spec.muscle.stop,
+                            b.spec.muscle.scaling or b.spec.G, dt, body=i)
+                  for i, b in enumerate(B) if b.spec.muscle is not None]
+        terms = [fluid, *naturals, *solids, *contacts, *chords]
+        disabled = [np.zeros(0, np.int64)]
+        for c in couplings:
+            cterms, off = coupling_terms(c, layout, vbc.dofs)
             terms += cterms
-        clamp = self.solid.boundary_nodes(cfg.solid.clamp)
-        sdofs = (layout.offset["us"] + 2 * clamp[:, None] + np.arange(2)).ravel()
-        dofs = np.concatenate([vbc.dofs, sdofs, disabled])
-        vals = np.concatenate([vbc.values(t), np.zeros(len(sdofs) + len(disabled))])
+            disabled.append(off)
+        sdofs = [layout.dofs("us", b.mesh.boundary_nodes(b.spec.clamp), i).ravel() for i, b in enumerate(B)]
+        dofs = np.concatenate([vbc.dofs, *sdofs, *disabled])
+        vals = np.concatenate([vbc.values(t), np.zeros(len(dofs) - len(vbc.dofs))])
         assembler = Assembler(layout, terms, Dirichlet(dofs, vals))
         # Newton's start: the last values, extrapolated with their rates unless ``predict``
         # is false (a retried step); λ^fsi (on this step's γ^f) and the fluid pressure
@@ -235,7 +264,12 @@ class FSISimulation:
         x0[layout.field_slice("ps")] = st.ps
         x0[layout.field_slice("lc")] = _extrapolate(st.lc, st.dlc if predict else None, dt)
         x0[dofs] = vals
-        return layout, fluid, solid, contact, coupling, chord, assembler, x0
+        return Step(layout, fluid, tuple(solids), tuple(contacts), tuple(couplings), tuple(chords), assembler, x0)
+
+    def _solid_velocity(self, layout: Layout, x: np.ndarray, body: int) -> np.ndarray:
+        """(nn, 2) u_s of one body from the global state."""
+        blk = layout.block("us", body)
+        return x[blk.start:blk.start + 2 * self.bodies[body].mesh.nn].reshape(-1, 2)
 
     def _try_step(self, dt: float, predict: bool = True) -> tuple[State, AdaptedMesh, dict]:
         """One step from the current state (Newton started from the extrapolated state if
@@ -244,19 +278,21 @@ class FSISimulation:
         t = st.t + dt
         ev0 = {k: _event_time(v) for k, v in LU_EVENTS.items()}
         t0 = perf_counter()
-        layout, fluid, solid, contact, coupling, chord, asm, x0 = self._system(am, st, dt, t, predict)
-        res = newton.solve(asm, x0, {**NEWTON, **self.cfg.petsc}, scales=self.scales, reuse=self.reuse)
+        sy = self._system(am, st, dt, t, predict)
+        layout = sy.layout
+        res = newton.solve(sy.assembler, sy.x0, {**NEWTON, **self.cfg.petsc}, scales=self.scales, reuse=self.reuse)
         x = res.x
         us = x[layout.field_slice("us")].copy()
-        nn2 = 2 * self.solid.nn
-        xs = st.xs + dt * us[:nn2].reshape(-1, 2)
-        a = st.a + dt * us[nn2] if chord else st.a
+        xs = st.xs + dt * np.concatenate([self._solid_velocity(layout, x, i) for i in range(len(self.bodies))])
+        a = st.a.copy()
+        for ch in sy.chords:
+            a[ch.body] = ch.positions(x)[1]
         self._check_inside(xs, t)
         t1 = perf_counter()
         with _event("adapt"):
             new = self._adapt(xs)
         t2 = perf_counter()
-        u = fluid.velocity(x)
+        u = sy.fluid.velocity(x)
         with _event("map"):  # uⁿ⁺¹ and its rate, both moved to M**
             mapped, u_grid = ale_map(am, np.hstack([u, (u - st.u) / dt]), dt, new, gamma_velocity=u)
         t3 = perf_counter()
@@ -264,16 +300,16 @@ class FSISimulation:
         nxt = State(st.step + 1, t, xs, us, x[layout.field_slice("ps")].copy(), lc,
                     np.ascontiguousarray(mapped[:, :2]), u_grid, a, (us - st.us) / dt,
                     (lc - st.lc) / dt, np.ascontiguousarray(mapped[:, 2:]))
-        q = self._quantities(am, x, layout, fluid, contact, coupling, st.xs, xs, t)
-        q.update(chord.state(x) if chord else NO_MUSCLE)
+        q = self._quantities(am, x, sy, st.xs, xs)
         ev1 = {k: _event_time(v) for k, v in LU_EVENTS.items()}
         q.update(step=nxt.step, t=t, dt=dt, triangles=am.mesh.nt,
-                 coupling_edges=coupling.n_edges if coupling else 0, newton_its=res.its,
+                 coupling_edges=sum(c.n_edges for c in sy.couplings), newton_its=res.its,
                  t_adapt=t2 - t1, t_map=t3 - t2, t_assemble=res.timings["assemble"],
                  t_factor=ev1["t_factor"] - ev0["t_factor"], t_solve=ev1["t_solve"] - ev0["t_solve"],
                  t_step=perf_counter() - t0)
-        self.last = {"x": x, "layout": layout, "fluid": fluid, "mesh": am.mesh, "coupling": coupling,
-                     "contact": contact, "xs": xs, "res": res}
+        self.last = {"x": x, "layout": layout, "fluid": sy.fluid, "mesh": am.mesh, "step": sy,
+                     "coupling": sy.couplings[0] if sy.couplings else None,
+                     "contact": sy.contacts[0] if sy.contacts else None, "xs": xs, "res": res}
         return nxt, new, q
 
     def _check_inside(self, xs: np.ndarray, t: float) -> None:
@@ -288,33 +324,42 @@ class FSISimulation:
                                    "contact wall " + (f"('{have}')" if have else "(the run has no [contact] wall)"))
 
     # -- derived quantities ----------------------------------------------------------------
-    def _quantities(self, am, x, layout, fluid, contact, coupling, xs_old, xs, t) -> dict:
+    def _quantities(self, am, x, sy, xs_old, xs) -> dict:
+        """The history row of one step: per leaflet (suffix ``_i`` for leaflet i ≥ 1) its
+        tip, contact, force, section flux and leakage (the section ``post.flux_x[i]``
+        downstream of it), muscle; Δp and the inflow."""
         mesh = am.mesh
-        u, p = fluid.velocity(x), fluid.pressure(x)
+        u, p = sy.fluid.velocity(x), sy.fluid.pressure(x)
         lo, hi = self.base.points.min(axis=0), self.base.points.max(axis=0)
-        q = {"tip_x": float(xs[self.tip, 0]), "tip_y": float(xs[self.tip, 1])}
-        if contact is not None:
-            lam, delta, active = contact.state(x)
-            q.update(contact_active=int(active.sum()), contact_force=float(lam[active].sum()),
-                     gap_min=float(delta.min()))
-        else:
-            q.update(contact_active=0, contact_force=0.0, gap_min=float("nan"))
         pr = self.cfg.probes
-        q["dp"] = float(np.subtract(*post.pressure_at(mesh, p, np.array([pr["upstream"], pr["downstream"]]))))\
-            if "upstream" in pr and "downstream" in pr else float("nan")
-        force = coupling.force(x[layout.field_slice("lf")]) if coupling else np.full(2, np.nan)
-        q["F_x"], q["F_y"] = float(force[0]), float(force[1])
+        q = {"dp": float(np.subtract(*post.pressure_at(mesh, p, np.array([pr["upstream"], pr["downstream"]]))))
+             if "upstream" in pr and "downstream" in pr else float("nan"),
+             "q_in": post.flux_x(mesh, u, lo[0] + 1e-9 * (hi[0] - lo[0]), lo[1], hi[1])}
         centre = mesh.cell_coords()[:, :3].mean(axis=1)
-        near = np.linalg.norm(centre - xs[self.tip], axis=1) < 0.1 * (hi[1] - lo[1])
-        q["p_tip_min"] = float(p[near, 0].min()) if near.any() else float("nan")
-        q["q_in"] = post.flux_x(mesh, u, lo[0] + 1e-9 * (hi[0] - lo[0]), lo[1], hi[1])
-        fx = self.cfg.post.flux_x
-        q["q_section"] = post.flux_x(mesh, u, fx, lo[1], hi[1]) if fx is not None else float("nan")
-        q["q_swept"] = self._swept(x[layout.field_slice("us")][: 2 * self.solid.nn].reshape(-1, 2), xs_old)
-        q["leak"] = q["q_section"] - q["q_swept"]
+        sections = self.cfg.post.flux_x
+        chords = {ch.body: ch for ch in sy.chords}
+        for i, b in enumerate(self.bodies):
+            r = {"tip_x": float(xs[b.nodes][b.tip, 0]), "tip_y": float(xs[b.nodes][b.tip, 1])}
+            if sy.contacts:
+                lam, delta, active = sy.contacts[i].state(x)
+                r.update(contact_active=int(active.sum()), contact_force=float(lam[active].sum()),
+                         gap_min=float(delta.min()))
+            else:
+                r.update(contact_active=0, contact_force=0.0, gap_min=float("nan"))
+            force = sy.couplings[i].force(x[sy.layout.block("lf", i)]) if sy.couplings \
+                else np.full(2, np.nan)
+            r["F_x"], r["F_y"] = float(force[0]), float(force[1])
+            near = np.linalg.norm(centre - xs[b.nodes][b.tip], axis=1) < 0.1 * (hi[1] - lo[1])
+            r["p_tip_min"] = float(p[near, 0].min()) if near.any() else float("nan")
+            r["q_section"] = post.flux_x(mesh, u, sections[i], lo[1], hi[1]) if i < len(sections) else float("nan")
+            r["q_swept"] = self._swept(b, self._solid_velocity(sy.layout, x, i), xs_old[b.nodes])
+            r["leak"] = r["q_section"] - r["q_swept"]
+            r.update(chords[i].state(x) if i in chords else NO_MUSCLE)
+            q.update({k if i == 0 else f"{k}_{i}": v for k, v in r.items()})
         return q
 
-    def _swept(self, us: np.ndarray, xs: np.ndarray) -> float:
+    @staticmethod
+    def _swept(body: Body, us: np.ndarray, xs: np.ndarray) -> float:
         """∫_γs u_s·n ds with n into the solid (the volume rate the coupled side pushes), on
         γ^s at tⁿ (``xs``): where the step's coupling ties u_f to u_s, since γ^f is cut
         there.  On γ^s at tⁿ⁺¹ the same integral differs by O(Δt); near the 5.1 release
@@ -322,7 +367,7 @@ class FSISimulation:
         section flux to 1e-4 (measured): an artefact of the time level, not a leak."""
         from valvepetsc.fem import q2, quadrature
 
-        part = self.solid.part(self.side)
+        part = body.mesh.part(body.spec.coupled)
         s, w = quadrature.gauss_line(3)
         N, dN = q2.edge_tabulate(s)
         X = xs[part.edges]  # (ne, 3, 2)
@@ -337,35 +382,48 @@ class FSISimulation:
         if self.verbose and self.comm.rank == 0:
             print(msg, flush=True)
 
+    def _quads(self) -> np.ndarray:
+        """(nc, 9) quads of all leaflets, numbered in the run's configuration ``xs``."""
+        return np.concatenate([b.mesh.quads + b.nodes.start for b in self.bodies])
+
     def _write_fields(self, series, t) -> None:
         L = self.last
         pts, cells, pd, cd = io.fluid_fields(L["mesh"], L["fluid"].velocity(L["x"]), L["fluid"].pressure(L["x"]))
         series["fluid"].write(t, pts, cells, pd, cd)
         lay, x = L["layout"], L["x"]
-        us = x[lay.field_slice("us")][: 2 * self.solid.nn].reshape(-1, 2)
+        us = np.concatenate([self._solid_velocity(lay, x, i) for i in range(len(self.bodies))])
         ps = x[lay.field_slice("ps")].reshape(-1, 3)
-        series["solid"].write(t, L["xs"], self.solid.quads[:, [0, 1, 2, 3, 4, 5, 6, 7, 8]],
-                              {"velocity": us}, {"pressure": ps[:, 0]})
-        cp = L["coupling"]
-        if cp is not None and cp.n_edges:
-            lam = cp.edge_multipliers(x[lay.field_slice("lf")])
-            pts = L["mesh"].points[cp.vertices]
-            nodal = np.zeros((len(pts), 2))
+        series["solid"].write(t, L["xs"], self._quads(), {"velocity": us}, {"pressure": ps[:, 0]})
+        pts, segs, lams, taus = [], [], [], []
+        for i, cp in enumerate(L["step"].couplings):
+            if not cp.n_edges:
+                continue
+            lam = cp.edge_multipliers(x[lay.block("lf", i)])
+            p = L["mesh"].points[cp.vertices]
+            nodal = np.zeros((len(p), 2))
             nodal[:-1] += 0.5 * lam[:, 0]
             nodal[1:] += 0.5 * lam[:, 1]
             nodal[0] *= 2
             nodal[-1] *= 2
-            seg = np.column_stack([np.arange(len(pts) - 1), np.arange(1, len(pts))])
-            series["lambda"].write(t, pts, seg, {"lambda_fsi": nodal, "sigma": cp.sigma})
+            n0 = sum(len(v) for v in pts)
+            segs.append(n0 + np.column_stack([np.arange(len(p) - 1), np.arange(1, len(p))]))
+            pts.append(p)
+            lams.append(nodal)
+            taus.append(cp.tau)
+        if pts:
+            series["lambda"].write(t, np.concatenate(pts), np.concatenate(segs),
+                                   {"lambda_fsi": np.concatenate(lams), "tau": np.concatenate(taus)})
 
     def _snapshot(self, t: float) -> None:
-        """Full fields at a requested time, for the figures (rank 0)."""
+        """Full fields at a requested time, for the figures (rank 0); γ^f, λ^fsi, the coupled
+        side and the muscle are the first leaflet's (and the first muscle's)."""
         if self.comm.rank != 0:
             return
         L = self.last
         lay, x, mesh, cp = L["layout"], L["x"], L["mesh"], L["coupling"]
         path = self.out / "snapshots" / f"t{t:.4f}.h5"
         path.parent.mkdir(parents=True, exist_ok=True)
+        b0 = self.bodies[0]
         with h5py.File(path, "w") as f:
             f.attrs["t"] = t
             for k in ("points", "triangles", "edges", "tri_edges", "midpoints", "edge_tags"):
@@ -373,15 +431,17 @@ class FSISimulation:
             f["u"] = L["fluid"].velocity(x)
             f["p"] = L["fluid"].pressure(x)
             f["xs"] = L["xs"]
-            f["quads"] = self.solid.quads
-            f["side"] = self.solid.part(self.side).nodes
-            if self.muscle is not None:
-                f["A"] = [self.state.a, self.muscle.A[1]]
-                f["pivot"] = L["xs"][self.tip]
+            f["quads"] = self._quads()
+            f["side"] = b0.mesh.part(b0.spec.coupled).nodes
+            for i, b in enumerate(self.bodies):
+                if b.spec.muscle is not None:
+                    f["A"] = [self.state.a[i], b.spec.muscle.A[1]]
+                    f["pivot"] = L["xs"][b.nodes][b.tip]
+                    break
             if cp is not None:
                 f["gamma_f"] = cp.vertices
-                f["sigma"] = cp.sigma
-                f["lambda"] = cp.edge_multipliers(x[lay.field_slice("lf")])
+                f["sigma"] = cp.tau  # the figures' name for the curve parameter τ
+                f["lambda"] = cp.edge_multipliers(x[lay.block("lf", 0)])
 
     def _write_checkpoint(self) -> None:
         if self.comm.rank != 0:
@@ -401,9 +461,9 @@ class FSISimulation:
             raise ConfigError(f"{self.cfg.path}: checkpoint not found: {path}")
         with h5py.File(path, "r") as f:
             st = State(int(f.attrs["step"]), float(f.attrs["t"]), *(f[k][()] for k in
-                       ("xs", "us", "ps", "lc", "u", "u_grid")), float(f.attrs["a"]),
+                       ("xs", "us", "ps", "lc", "u", "u_grid")), np.atleast_1d(f.attrs["a"]).astype(float),
                        *(f[k][()] if k in f else None for k in RATES))
-        if st.xs.shape != self.solid.X.shape:
+        if st.xs.shape != (sum(b.mesh.nn for b in self.bodies), 2) or len(st.a) != len(self.bodies):
             raise ConfigError(f"{self.cfg.path}: checkpoint {path} is for another solid mesh")
         return st
 
@@ -415,11 +475,12 @@ class FSISimulation:
         total = int(round(t_end / dt0))
         last = None if n_steps is None else self.state.step + n_steps
         resumed = self.state.step > 0
-        hist = io.History(self.out / "history.csv", HISTORY, rank, append=resumed)
+        columns = HISTORY + tuple(f"{k}_{i}" for i in range(1, len(self.bodies)) for k in BODY_COLUMNS)
+        hist = io.History(self.out / "history.csv", columns, rank, append=resumed)
         tag = f"_from{self.state.step}" if resumed else ""  # a resumed run starts new series
         series = {k: io.XDMFSeries(self.out / f"{k}{tag}.xdmf", rank) for k in ("fluid", "solid", "lambda")}
         snaps = sorted(cfg.snapshots)
-        self._say(f"{cfg.name}: {self.base.nt} base triangles, solid {self.solid.nc} Q2, "
+        self._say(f"{cfg.name}: {self.base.nt} base triangles, solid {' + '.join(str(b.mesh.nc) for b in self.bodies)} Q2, "
                   f"from step {self.state.step + 1} (t = {self.state.t:.6g}) to t = {t_end:.6g}, "
                   f"{self.comm.size} rank(s)")
         rows = []
@@ -507,9 +568,9 @@ class Boundary:
 
 
 def summary(rows: list[dict], wall: float) -> dict:
-    """Contact times, peak Δp, element and coupling counts, time split of a run."""
+    """Contact times (per leaflet: suffix ``_i`` for leaflet i ≥ 1), peak Δp, element and
+    coupling counts, time split of a run."""
     t = np.array([r["t"] for r in rows])
-    active = np.array([r["contact_active"] for r in rows]) > 0
     out = {"steps": len(rows), "wall_time_s": wall,
            "triangles_min": int(min(r["triangles"] for r in rows)),
            "triangles_max": int(max(r["triangles"] for r in rows)),
@@ -519,13 +580,15 @@ def summary(rows: list[dict], wall: float) -> dict:
            "newton_its_mean": float(np.mean([r["newton_its"] for r in rows])),
            # steps retried with a smaller Δt (the last one may be short to land on t_end)
            "halvings": int(np.sum(np.array([r["dt"] for r in rows[:-1]]) < 0.999 * max(r["dt"] for r in rows)))}
-    if active.any():
-        out["contact_first"] = float(t[active][0])
-        out["contact_last"] = float(t[active][-1])
-        on = np.flatnonzero(np.diff(active.astype(int)) == 1) + 1
-        off = np.flatnonzero(np.diff(active.astype(int)) == -1) + 1
-        out["contact_starts"] = t[on].tolist() if len(on) else [float(t[active][0])]
-        out["contact_ends"] = t[off].tolist()
+    for sfx in [""] + sorted(k[len("contact_active"):] for k in rows[0] if k.startswith("contact_active_")):
+        active = np.array([r["contact_active" + sfx] for r in rows]) > 0
+        if active.any():
+            out["contact_first" + sfx] = float(t[active][0])
+            out["contact_last" + sfx] = float(t[active][-1])
+            on = np.flatnonzero(np.diff(active.astype(int)) == 1) + 1
+            off = np.flatnonzero(np.diff(active.astype(int)) == -1) + 1
+            out["contact_starts" + sfx] = t[on].tolist() if len(on) else [float(t[active][0])]
+            out["contact_ends" + sfx] = t[off].tolist()
     stopped = np.array([r["stop_force"] > 0 for r in rows])
     if stopped.any():
         out["stop_first"], out["stop_last"] = float(t[stopped][0]), float(t[stopped][-1])

@@ -17,8 +17,10 @@ def test_muscle_stops_at_the_wall(tmp_path):
     run = config.load("runs/mitral_coarse.toml")
     geometry.build(run.mesh.build, tmp_path / "m.msh")
     # the stop moved 0.05 mm downstream of A's start so that A reaches it within 70 steps
+    (leaflet,) = run.leaflets
+    leaflet = replace(leaflet, muscle=replace(leaflet.muscle, stop=leaflet.muscle.A[0] + 5e-5))
     run = replace(run, mesh=config.MeshSpec(tmp_path / "m.msh"), output=tmp_path / "out", snapshots=(),
-                  time=replace(run.time, t_end=0.07), muscle=replace(run.muscle, stop=run.muscle.A[0] + 5e-5))
+                  time=replace(run.time, t_end=0.07), leaflets=(leaflet,))
     rows = FSISimulation(run, MPI.COMM_SELF, verbose=False).run()
     gap = np.array([r["stop_gap"] for r in rows])
     force = np.array([r["stop_force"] for r in rows])

@@ -46,7 +46,9 @@ def short_run(case: str, tmp: Path) -> dict:
     run = replace(run, mesh=config.MeshSpec(mesh), output=Path(tmp) / f"out_{case}", snapshots=(),
                   time=replace(run.time, dt=ch["dt"], t_end=ch["t_end"]))
     if "stop" in ch:
-        run = replace(run, muscle=replace(run.muscle, stop=run.muscle.A[0] + ch["stop"]))
+        (leaflet,) = run.leaflets
+        muscle = replace(leaflet.muscle, stop=leaflet.muscle.A[0] + ch["stop"])
+        run = replace(run, leaflets=(replace(leaflet, muscle=muscle),))
     sim = FSISimulation(run, MPI.COMM_SELF, verbose=False)
     rows = sim.run()
     out = {k: np.array([r[k] for r in rows], float) for k in rows[0] if k not in TIMINGS}

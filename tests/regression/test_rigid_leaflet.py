@@ -84,12 +84,12 @@ def _shifted_runs(tmp, ends: str, h: float = 6e-4, n: int = 3, steps: int = 4):
     run = config.load("runs/rigid_leaflet.toml")
     mesh = replace(run.mesh, file=tmp / "m.msh", params={**run.mesh.params, "h": h})
     out = []
+    (s,) = run.leaflets
     for k in range(n):
         dx = k * h / n
         r = replace(run, mesh=mesh, output=tmp / f"{ends}{k}", cutcell=replace(run.cutcell, ends=ends),
                     time=replace(run.time, t_end=steps * run.time.dt),
-                    solid=replace(run.solid, attach=(run.solid.attach[0] + dx, run.solid.attach[1]),
-                                  tip=(run.solid.tip[0] + dx, run.solid.tip[1])),
+                    leaflets=(replace(s, attach=(s.attach[0] + dx, s.attach[1]), tip=(s.tip[0] + dx, s.tip[1])),),
                     probes={k_: (p[0] + dx, p[1]) for k_, p in run.probes.items()})
         last = FSISimulation(r, MPI.COMM_SELF, verbose=False).run()[-1]
         out.append((last["dp"], last["F_x"]))

@@ -155,7 +155,7 @@ def _hole(lo: float, hi: float):
 
     def holed(coupling, layout, fluid_dirichlet):
         terms, disabled = coupling_terms(coupling, layout, fluid_dirichlet)
-        sigma = 0.5 * (coupling.sigma[:-1] + coupling.sigma[1:])
+        sigma = 0.5 * (coupling.tau[:-1] + coupling.tau[1:])
         edges = np.flatnonzero((sigma >= lo) & (sigma < hi))
         assert len(edges), "the hole misses γ^f"
         line = terms[0]  # the γ^f elements: dofs (uf, us, then the edge's 4 λ dofs)

@@ -176,25 +176,26 @@ def test_channel_plate_hole_is_the_fsi_leaflet(tmp_path):
     """The hole's sides are the FSI solid's ``right``, ``tip`` and ``left`` sides: the
     body-fitted reference and the cut-cell run describe one leaflet."""
     from valvepetsc import config
-    from valvepetsc.timestepping import leaflet
+    from valvepetsc.leaflets import place
 
     fsi, bf = config.load(RIGID), config.load(BODYFITTED)
+    (leaflet,) = fsi.leaflets
     p = bf.mesh.params
     assert (tuple(p["attach"]), tuple(p["tip"]), p["thickness"]) == \
-        (fsi.solid.attach, fsi.solid.tip, fsi.solid.thickness)
+        (leaflet.attach, leaflet.tip, leaflet.thickness)
     plate = read_msh(geometry.build("channel_plate", tmp_path / "p.msh", **{**p, "h": 9e-4}))
     base = read_msh(geometry.build("channel", tmp_path / "c.msh", **{**fsi.mesh.params, "h": 9e-4}))
-    solid = leaflet(fsi.solid, base)
+    solid = place(leaflet, base, "solid")
     right, left = solid.part("right").nodes, solid.part("left").nodes
     corners = solid.X[[left[0], left[-1], right[-1], right[0]]]  # the hole's order, outlet side first
-    np.testing.assert_allclose(solid.X[right[[0, -1]]], [fsi.solid.attach, fsi.solid.tip], atol=1e-15)
+    np.testing.assert_allclose(solid.X[right[[0, -1]]], [leaflet.attach, leaflet.tip], atol=1e-15)
     v = plate.points[np.unique(plate.edges[plate.boundary_edges("plate")])]
     a, b = corners[:-1], corners[1:]  # the three sides
     s = np.clip(np.einsum("vsd,sd->vs", v[:, None] - a, b - a) / np.sum((b - a) ** 2, axis=1), 0, 1)
     dist = np.linalg.norm(v[:, None] - (a + s[..., None] * (b - a)), axis=-1).min(axis=1)
     assert dist.max() < 1e-14
     assert all(np.isclose(v, c, rtol=0, atol=1e-14).all(axis=1).any() for c in corners)
-    hole = fsi.solid.thickness * np.linalg.norm(np.subtract(fsi.solid.tip, fsi.solid.attach))
+    hole = leaflet.thickness * np.linalg.norm(np.subtract(leaflet.tip, leaflet.attach))
     assert _area_and_min_det(plate)[0] == pytest.approx(0.10 * 0.02 - hole, rel=1e-12)
     assert set(plate.tag_names) == {"inlet", "outlet", "wall", "axis", "plate"}
 

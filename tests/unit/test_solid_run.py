@@ -16,7 +16,8 @@ import pytest
 
 from valvepetsc import config
 from valvepetsc.experiments import simulation
-from valvepetsc.solid import build_problem, load_factors, quasi_static
+from valvepetsc.solid import quasi_static
+from valvepetsc.solid_run import build_problem, load_factors
 
 RUN = Path(__file__).resolve().parents[2] / "runs" / "solid_demo.toml"
 BASE = RUN.read_text()
@@ -173,10 +174,3 @@ def test_bad_input(tmp_path, case):
     assert len(lines) == 1 and message in lines[0], p.stderr
     assert "Traceback" not in p.stderr
     assert not (tmp_path / "out").exists()
-
-
-def test_module_entry_is_the_same_path(tmp_path):
-    """``python -m valvepetsc.solid RUN`` is ``valvepetsc run RUN`` (no second parser)."""
-    text, message = CASES["unknown key"]
-    p = run_cli(tmp_path, text, "valvepetsc.solid")
-    assert p.returncode == 2 and message in p.stderr and p.stderr.count("\n") == 1, p.stderr

@@ -1,0 +1,249 @@
+"""The leaflets of an FSI run placed in the channel (issue 12): a Q2 mesh per ``[[solid]]``
+table from its shape, checked to lie in the fluid and apart from the others.  Pure numpy
+(and meshio for mesh files).
+
+Shapes (:class:`valvepetsc.config.Leaflet`): ``straight`` (:func:`straight`), ``centreline``
+(:func:`along_centreline`: a natural cubic spline through the points, parametrised by
+chord length, the strip's cross-sections parallel to the wall at the attachment) and
+``mesh`` (:func:`read_quads`: 9-node quadrilaterals from gmsh with named physical lines).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from valvepetsc.config import ConfigError, Leaflet
+from valvepetsc.mesh import MeshError, TriMesh
+from valvepetsc.solidmesh import SolidMesh, from_quads, strip, strip_along
+
+#: A centre-line may turn towards the wall up to this sine of the angle between them: the
+#: cross-sections are parallel to the wall, so their length is thickness / sine.
+MIN_SINE = 0.2
+#: Samples per spline piece for the self-intersection check.
+SAMPLES = 64
+
+
+def place(spec: Leaflet, base: TriMesh, where: str) -> SolidMesh:
+    """The Q2 mesh of one leaflet, checked to lie inside the fluid domain ``base``.
+
+    Raises :class:`ConfigError` (prefixed with ``where``) for a shape that cannot be built
+    (a self-intersecting centre-line, inverted cells, unknown parts) or lies outside.
+    """
+    try:
+        if spec.shape == "straight":
+            solid = straight(spec.attach, spec.tip, spec.thickness, spec.n_along, spec.n_across)
+        elif spec.shape == "centreline":
+            solid = along_centreline(spec.centreline, spec.thickness, spec.n_along, spec.n_across,
+                                     wall_direction(base, spec.centreline[0]))
+        else:
+            solid = read_quads(spec.mesh, spec.clamp)
+        for name in (spec.coupled, spec.clamp, *spec.contact_parts):
+            solid.part(name)  # MeshError naming the parts
+    except (MeshError, ValueError) as e:
+        raise ConfigError(f"{where}: {e}") from None
+    lo, hi = base.points.min(axis=0), base.points.max(axis=0)
+    tol = 1e-9 * np.linalg.norm(hi - lo)
+    out = np.flatnonzero(np.any((solid.X < lo - tol) | (solid.X > hi + tol), axis=1))
+    if len(out):
+        raise ConfigError(f"{where}: node at {solid.X[out[0]].tolist()} lies outside the fluid domain")
+    return solid
+
+
+def straight(attach, tip, thickness: float, n_along: int, n_across: int) -> SolidMesh:
+    """A parallelogram strip whose ``right`` side runs from ``attach`` to ``tip`` and whose
+    attachment edge lies along the (horizontal) wall through ``attach``: the ``left`` side
+    is ``right`` shifted along the wall so that the width is ``thickness``."""
+    a, b = np.array(attach), np.array(tip)
+    d = b - a
+    if abs(d[1]) < 1e-12 * np.linalg.norm(d):
+        raise MeshError("the leaflet must leave the wall (tip and attach on one level)")
+    w = thickness * np.linalg.norm(d) / abs(d[1])
+    shift = np.array([w * np.sign(-d[1]), 0.0])  # keeps the map orientation-preserving
+    ref = strip((0.0, 0.0), (1.0, 0.0), 1.0, n_along, n_across, side="left")
+    X = a + ref.X[:, :1] * d + ref.X[:, 1:] * shift
+    return from_quads(X, ref.quads, {k: p.nodes for k, p in ref.parts.items()})
+
+
+def spline(points: Sequence[Sequence[float]]):
+    """The natural cubic spline through ``points`` (m, 2) in chord-length parameter, as
+    vectorised functions s ∈ [0, 1] → (n, 2) of the point and of its derivative d/ds."""
+    P = np.asarray(points, dtype=np.float64)
+    u = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))])
+    u /= u[-1]
+    h = np.diff(u)
+    m = len(P)
+    # second derivatives M (m, 2): natural ends, C² joins
+    A = np.zeros((m, m))
+    r = np.zeros((m, 2))
+    A[0, 0] = A[-1, -1] = 1.0
+    for i in range(1, m - 1):
+        A[i, i - 1:i + 2] = h[i - 1], 2.0 * (h[i - 1] + h[i]), h[i]
+        r[i] = 6.0 * ((P[i + 1] - P[i]) / h[i] - (P[i] - P[i - 1]) / h[i - 1])
+    M = np.linalg.solve(A, r)
+
+    def piece(s):
+        s = np.asarray(s, dtype=np.float64)
+        k = np.clip(np.searchsorted(u, s, side="right") - 1, 0, m - 2)
+        return k, (s - u[k])[:, None], (u[k + 1] - s)[:, None], h[k][:, None]
+
+    def value(s):
+        k, a, b, hk = piece(s)
+        return (M[k] * b**3 + M[k + 1] * a**3) / (6 * hk) + (P[k] / hk - M[k] * hk / 6) * b \
+            + (P[k + 1] / hk - M[k + 1] * hk / 6) * a
+
+    def derivative(s):
+        k, a, b, hk = piece(s)
+        return (M[k + 1] * a**2 - M[k] * b**2) / (2 * hk) + (P[k + 1] - P[k]) / hk - (M[k + 1] - M[k]) * hk / 6
+
+    return value, derivative
+
+
+def along_centreline(points, thickness: float, n_along: int, n_across: int,
+                     wall: np.ndarray) -> SolidMesh:
+    """A strip of width ``thickness`` (normal to the line) centred on the spline through
+    ``points``, from the attachment (``points[0]``, on the wall of direction ``wall``) to
+    the tip; cross-sections parallel to the wall, so the attachment edge lies on it, and
+    ``right``/``left`` to the right/left of the direction of travel.  A straight line gives
+    :func:`straight`'s parallelogram."""
+    c, dc = spline(points)
+    s = np.linspace(0.0, 1.0, SAMPLES * (len(points) - 1) + 1)
+    _check_simple(c(s))
+    t = dc(s)
+    sine = (t[:, 0] * wall[1] - t[:, 1] * wall[0]) / np.linalg.norm(t, axis=1)
+    if np.any(np.abs(sine) < MIN_SINE) or np.any(np.sign(sine) != np.sign(sine[0])):
+        raise MeshError(f"the centre-line turns within asin({MIN_SINE}) of the wall direction "
+                        "(its cross-sections are parallel to the wall)")
+
+    def across(s):  # per unit width normal to the line, to the left of the travel
+        t = dc(s)
+        sine = (t[:, 0] * wall[1] - t[:, 1] * wall[0]) / np.linalg.norm(t, axis=1)
+        return np.outer(1.0 / sine, wall)
+
+    return strip_along(c, thickness, n_along, n_across, "centre", tangent=dc, across=across)
+
+
+def wall_direction(base: TriMesh, point) -> np.ndarray:
+    """Unit direction of the boundary edge of ``base`` nearest to ``point``, which must lie
+    on the boundary (a leaflet's attachment)."""
+    e = np.flatnonzero(base.edge_tags > 0)
+    a, b = base.points[base.edges[e, 0]], base.points[base.edges[e, 1]]
+    d = b - a
+    x = np.asarray(point, dtype=np.float64)
+    s = np.clip(np.einsum("ed,ed->e", x - a, d) / np.einsum("ed,ed->e", d, d), 0.0, 1.0)
+    dist = np.linalg.norm(a + s[:, None] * d - x, axis=1)
+    k = int(np.argmin(dist))
+    if dist[k] > 1e-9 * np.ptp(base.points, axis=0).max():
+        raise MeshError(f"the centre-line must start on a wall: {x.tolist()} is {dist[k]:.3g} m from one")
+    return d[k] / np.linalg.norm(d[k])
+
+
+def _check_simple(p: np.ndarray) -> None:
+    """MeshError if the polyline ``p`` (n, 2) crosses itself."""
+    a, b = p[:-1], p[1:]
+    i, j = np.triu_indices(len(a), k=2)
+    hit = _crossing(a[i], b[i], a[j], b[j])
+    if hit.any():
+        k = int(i[np.argmax(hit)])
+        raise MeshError(f"the centre-line intersects itself near {a[k].tolist()}")
+
+
+def _crossing(a, b, c, d) -> np.ndarray:
+    """Whether segments a–b and c–d (k, 2 each) cross (properly or touching)."""
+    def orient(p, q, r):
+        return np.sign((q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0]))
+    boxes = np.all((np.minimum(a, b) <= np.maximum(c, d)) & (np.minimum(c, d) <= np.maximum(a, b)), axis=1)
+    return boxes & (orient(a, b, c) * orient(a, b, d) <= 0) & (orient(c, d, a) * orient(c, d, b) <= 0)
+
+
+def read_quads(path: Path, clamp: str) -> SolidMesh:
+    """A leaflet from a gmsh file of 9-node quadrilaterals (node order as
+    :mod:`valvepetsc.fem.q2`, which is gmsh's); each named physical line (3-node lines) is a
+    part, its chain starting at the end it shares with ``clamp`` (else as the file runs)."""
+    import meshio
+
+    path = Path(path)
+    if not path.is_file():
+        raise MeshError(f"leaflet mesh not found: {path}")
+    try:
+        m = meshio.read(path)
+    except Exception as e:  # meshio raises many kinds for a bad file
+        raise MeshError(f"cannot read leaflet mesh {path}: {e}") from None
+    quads = [c.data for c in m.cells if c.type == "quad9"]
+    if not quads:
+        raise MeshError(f"{path}: no 9-node quadrilaterals (gmsh: Mesh.ElementOrder = 2, recombined)")
+    quads = np.concatenate(quads)
+    used = np.unique(quads)
+    renumber = np.full(len(m.points), -1, dtype=np.int64)
+    renumber[used] = np.arange(len(used))
+    names = {int(v[0]): k for k, v in m.field_data.items() if int(v[1]) == 1}
+    lines: dict[str, list] = {}
+    for c, tags in zip(m.cells, m.cell_data.get("gmsh:physical", [])):
+        if c.type == "line3":
+            for t in np.unique(tags):
+                if int(t) in names:
+                    lines.setdefault(names[int(t)], []).append(renumber[c.data[tags == t]])
+    edges = {k: np.concatenate(v) for k, v in lines.items()}
+    chains = {k: _chain(e, path, k) for k, e in edges.items()}
+    if clamp in chains:
+        ends = set(chains[clamp][[0, -1]].tolist())
+        chains = {k: (c[::-1] if k != clamp and c[-1] in ends and c[0] not in ends else c)
+                  for k, c in chains.items()}
+    return from_quads(m.points[used, :2], renumber[quads], chains)
+
+
+def _chain(edges: np.ndarray, path: Path, name: str) -> np.ndarray:
+    """Node chain (corner, mid, corner, …) of 3-node lines (start, end, mid) forming one
+    open path, in the direction of the first line."""
+    nxt = {int(a): (int(b), int(mid)) for a, b, mid in edges}
+    prev = {int(b): (int(a), int(mid)) for a, b, mid in edges}
+    if len(nxt) != len(edges) or len(prev) != len(edges):
+        raise MeshError(f"{path}: the lines of part '{name}' do not form one consistently oriented chain")
+    start = int(edges[0, 0])
+    while start in prev and prev[start][0] != int(edges[0, 0]):
+        start = prev[start][0]
+    chain = [start]
+    while chain[-1] in nxt and len(chain) < 2 * len(edges) + 1:
+        b, mid = nxt[chain[-1]]
+        chain += [mid, b]
+    if len(chain) != 2 * len(edges) + 1:
+        raise MeshError(f"{path}: the lines of part '{name}' do not form one open chain")
+    return np.array(chain, dtype=np.int64)
+
+
+def check_apart(solids: Sequence[SolidMesh], names: Sequence[str]) -> None:
+    """ConfigError if two leaflets overlap (their boundaries cross or one holds a node of
+    the other), quadratic edges taken as two chords."""
+    for i in range(len(solids)):
+        for j in range(i + 1, len(solids)):
+            a, b = _chords(solids[i]), _chords(solids[j])
+            I, J = np.meshgrid(np.arange(len(a)), np.arange(len(b)), indexing="ij")
+            cross = _crossing(a[I.ravel(), 0], a[I.ravel(), 1], b[J.ravel(), 0], b[J.ravel(), 1])
+            if cross.any() or _inside(solids[i], solids[j].X[:1]) or _inside(solids[j], solids[i].X[:1]):
+                raise ConfigError(f"{names[i]} and {names[j]} overlap at t = 0")
+
+
+def _chords(solid: SolidMesh) -> np.ndarray:
+    """(2 nb, 2, 2) chords of the boundary edges (corner–mid, mid–corner)."""
+    from valvepetsc.fem import q2
+
+    e = solid.quads[:, q2.EDGES].reshape(-1, 3)  # (4 nc, 3)
+    key = np.sort(e[:, [0, 2]], axis=1)
+    _, inv, count = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    b = e[count[inv.ravel()] == 1]
+    return np.concatenate([solid.X[b[:, [0, 1]]], solid.X[b[:, [1, 2]]]])
+
+
+def _inside(solid: SolidMesh, x: np.ndarray) -> bool:
+    """Whether any point ``x`` (k, 2) lies in the straight-sided boundary polygon of
+    ``solid`` (even–odd rule over its chords)."""
+    c = _chords(solid)
+    p, q = c[:, 0], c[:, 1]
+    for y in x:
+        up = (p[:, 1] > y[1]) != (q[:, 1] > y[1])
+        xs = p[up, 0] + (y[1] - p[up, 1]) * (q[up, 0] - p[up, 0]) / (q[up, 1] - p[up, 1])
+        if np.sum(xs > y[0]) % 2:
+            return True
+    return False
