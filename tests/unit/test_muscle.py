@@ -3,19 +3,16 @@
 import numpy as np
 import pytest
 
+from valvepetsc.layout import Layout
 from valvepetsc.muscle import ChordTerm
-
-
-class _Layout:
-    offset = {"us": 0, "lc": 5}
-    sizes = {"us": 5, "lc": 2}  # two solid nodes (4 dofs) + u_A; (μ, λ_A)
 
 
 @pytest.mark.parametrize("on_stop", [False, True])
 def test_jacobian_matches_finite_differences(on_stop):
     rng = np.random.default_rng(3)
     xn = np.array([[0.0, 0.0], [0.06, 0.002]])
-    term = ChordTerm(_Layout(), 1, xn, a_n=0.09, y_A=0.01, ell=0.031, a_stop=0.0902 if on_stop else 0.2,
+    term = ChordTerm(Layout({"us": 5, "lc": 2}), 1,  # two solid nodes + u_A; (μ, λ_A)
+                     xn, a_n=0.09, y_A=0.01, ell=0.031, a_stop=0.0902 if on_stop else 0.2,
                      c=1e3, dt=1e-3)
     x = np.zeros(7)
     x[2:5] = rng.normal(size=3) * 0.1
@@ -36,6 +33,7 @@ def test_jacobian_matches_finite_differences(on_stop):
 def test_rod_length_error_and_stop_gap():
     xn = np.array([[0.0, 0.0], [0.06, 0.001]])
     ell = float(np.hypot(0.09 - 0.06, 0.01 - 0.001))
-    term = ChordTerm(_Layout(), 1, xn, 0.09, 0.01, ell, 0.11, 1e3, 1e-3)
+    term = ChordTerm(Layout({"us": 5, "lc": 2}), 1,  # two solid nodes + u_A; (μ, λ_A)
+                      xn, 0.09, 0.01, ell, 0.11, 1e3, 1e-3)
     s = term.state(np.zeros(7))
     assert abs(s["rod_error"]) < 1e-15 and s["stop_gap"] == pytest.approx(0.02)
