@@ -11,7 +11,7 @@ from typing import Callable
 
 import numpy as np
 
-from valvepetsc.fem import elements, quadrature
+from valvepetsc.fem import elements, line, quadrature
 from valvepetsc.kernels.fluid import NDOF, fluid_cells
 from valvepetsc.mesh import TriMesh
 
@@ -135,11 +135,10 @@ class _BoundaryEdges:
         nodes = np.column_stack([a, b, mesh.nv + edges])
         self.dofs = (layout.offset["uf"] + 2 * nodes[:, :, None] + np.arange(2)).reshape(-1, 6)
         s, self.w = quadrature.gauss_line(n_quad)
-        self.N = np.column_stack([(1 - s) * (1 - 2 * s), s * (2 * s - 1), 4 * s * (1 - s)])
-        dN = np.column_stack([4 * s - 3, 4 * s - 1, 4 - 8 * s])
-        X = np.stack([mesh.points[a], mesh.points[b], mesh.midpoints[edges]], axis=1)  # (m, 3, 2)
-        tang = np.einsum("qa,mad->mqd", dN, X)
-        self.n_ds = np.stack([tang[..., 1], -tang[..., 0]], axis=-1)
+        N, dN = line.tabulate(s)
+        self.N = N[:, [0, 2, 1]]  # in the dofs' order (start, end, mid)
+        X = np.stack([mesh.points[a], mesh.midpoints[edges], mesh.points[b]], axis=1)  # (m, 3, 2)
+        self.n_ds = line.right_normals(line.tangents(dN, X))
 
 
 class PressureTerm:

@@ -8,7 +8,7 @@ from typing import Callable
 import numpy as np
 
 from valvepetsc.cutcell.locate import Locator
-from valvepetsc.fem import elements, quadrature
+from valvepetsc.fem import elements, line, quadrature
 from valvepetsc.mesh import TriMesh
 
 
@@ -111,14 +111,13 @@ def interface_stress(mesh: TriMesh, u: np.ndarray, p: np.ndarray, vertices: np.n
         tl, kl = holder(i, j)
         tr, kr = holder(j, i)
         e = mesh.tri_edges[tl, kl]
-        P = np.array([X[i], X[j], X[nv + e]])
-        N = np.column_stack([(1 - xi) * (1 - 2 * xi), xi * (2 * xi - 1), 4 * xi * (1 - xi)])
-        dN = np.column_stack([4 * xi - 3, 4 * xi - 1, 4 - 8 * xi])
+        P = np.array([X[i], X[nv + e], X[j]])  # start, middle, end
+        N, dN = line.tabulate(xi)
         x = N @ P
         tang = dN @ P
         ds = np.linalg.norm(tang, axis=1)
         tang /= ds[:, None]
-        n_left = np.column_stack([-tang[:, 1], tang[:, 0]])
+        n_left = -line.right_normals(tang)
         for side, t, k, xs, nrm in (("left", tl, kl, xi, n_left), ("right", tr, kr, 1 - xi, -n_left)):
             R = ref_v[k] + xs[:, None] * (ref_v[(k + 1) % 3] - ref_v[k])
             phi, dphi = elements.p2plus(R)

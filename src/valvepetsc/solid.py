@@ -31,7 +31,7 @@ from typing import Callable, Mapping, NamedTuple, Sequence
 import numpy as np
 
 from valvepetsc.contact_pair import PairContactTerm, ccw_chain
-from valvepetsc.fem import q2
+from valvepetsc.fem import line, q2
 from valvepetsc.fem.quadrature import gauss_line, square
 from valvepetsc.kernels.contact import contact_nodes
 from valvepetsc.kernels.solid import follower_pressure, neohookean
@@ -168,9 +168,9 @@ class DeadTraction:
         phi, dphi = q2.edge_tabulate(s)
         Xe = mesh.X[edges]  # (ne, 3, 2)
         Xq = np.einsum("qa,ead->eqd", phi, Xe)
-        T = np.einsum("qa,ead->eqd", dphi, Xe)
+        T = line.tangents(dphi, Xe)
         ds = np.linalg.norm(T, axis=2)
-        N = np.stack([T[..., 1], -T[..., 0]], axis=2) / ds[..., None]
+        N = line.right_normals(T) / ds[..., None]  # outward: the edges run ccw
         if callable(traction):
             t = np.asarray(traction(Xq.reshape(-1, 2), N.reshape(-1, 2)), dtype=np.float64)
             t = t.reshape(Xq.shape)

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from valvepetsc.mesh import MeshError
-from valvepetsc.solid import (Displacement, Pressure, RigidContact, SolidError, SolidProblem, SolidState,
+from valvepetsc.solid import (Displacement, Pressure, RigidContact, SolidProblem, SolidState,
                               Traction, cauchy_stress, quasi_static, reference_tables)
 from valvepetsc.solidmesh import SolidMesh
 
@@ -47,21 +47,6 @@ def write_states(path, mesh: SolidMesh, G: float, states: Sequence[SolidState],
                       "sigma_xy": sxy, "von_mises": vm})
 
 
-def _body(spec) -> object:
-    """The rigid surface of a run file's contact body (:mod:`valvepetsc.config`
-    ``LineBody``, ``HalfPlaneBody``, ``CircleBody``)."""
-    from valvepetsc.config import CircleBody, HalfPlaneBody, LineBody
-    from valvepetsc.contact import Circle, HalfPlane, Line
-
-    if isinstance(spec, LineBody):
-        return Line(spec.p0, spec.p1, spec.side)
-    if isinstance(spec, HalfPlaneBody):
-        return HalfPlane(spec.point, spec.normal)
-    if isinstance(spec, CircleBody):
-        return Circle(spec.centre, spec.radius, spec.inside)
-    raise SolidError(f"unknown rigid body {spec!r}")
-
-
 def build_problem(case: SolidCase) -> SolidProblem:
     """The :class:`SolidProblem` of a run file's solid settings.
 
@@ -74,7 +59,7 @@ def build_problem(case: SolidCase) -> SolidProblem:
     bcs = tuple(Displacement(c.parts, (0.0, 0.0), c.components) for c in case.clamps)
     loads = tuple(Pressure(ld.part, ld.value) if ld.kind == "pressure" else Traction(ld.part, ld.value)
                   for ld in case.loads)
-    contacts = tuple(RigidContact(c.parts, _body(c.body), c.c) for c in case.contacts)
+    contacts = tuple(RigidContact(c.parts, c.body, c.c) for c in case.contacts)
     return SolidProblem(mesh, case.G, bcs, loads, contacts)
 
 

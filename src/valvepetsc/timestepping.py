@@ -365,15 +365,13 @@ class FSISimulation:
         there.  On γ^s at tⁿ⁺¹ the same integral differs by O(Δt); near the 5.1 release
         (fast rotation) by 1.7 % of the inflow while the fluid flux through γ^f matched the
         section flux to 1e-4 (measured): an artefact of the time level, not a leak."""
-        from valvepetsc.fem import q2, quadrature
+        from valvepetsc.fem import line, quadrature
 
         part = body.mesh.part(body.spec.coupled)
         s, w = quadrature.gauss_line(3)
-        N, dN = q2.edge_tabulate(s)
-        X = xs[part.edges]  # (ne, 3, 2)
-        tang = np.einsum("qa,ead->eqd", dN, X)
-        left = np.stack([-tang[..., 1], tang[..., 0]], axis=-1)
-        n_ds = np.where(part.ccw[:, None, None], left, -left)
+        N, dN = line.tabulate(s)
+        right = line.right_normals(line.tangents(dN, xs[part.edges]))  # outward where ccw
+        n_ds = np.where(part.ccw[:, None, None], -right, right)
         v = np.einsum("qa,ead->eqd", N, us[part.edges])
         return float(np.einsum("q,eqd,eqd->", w, v, n_ds))
 

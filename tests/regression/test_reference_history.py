@@ -26,6 +26,11 @@ from valvepetsc.timestepping import FSISimulation
 DATA = Path(__file__).parents[1] / "data"
 TIMINGS = ("t_adapt", "t_map", "t_assemble", "t_factor", "t_solve", "t_step")
 RTOL = 1e-10
+#: Columns that are differences of larger quantities take those quantities' scale (the rod's
+#: length error and the gaps are round-off-sized next to the positions, the leakage next to
+#: the fluxes).
+SCALE_OF = {"rod_error": "A_x", "stop_gap": "A_x", "gap_min": "tip_y", "leak": "q_in", "q_swept": "q_in",
+            "q_section": "q_in"}
 CASES = {
     # 5.1: Δt = 4 ms, contact from step 11 (t = 0.044 s); not further: on steps 13-14
     # (7 Newton iterations) round-off grows ×1e3 per step (BLAS threads: 5e-13 → 2e-11 → 3e-8
@@ -68,7 +73,8 @@ def test_history_unchanged(case, tmp_path):
         a, b = a[~np.isnan(a)], b[~np.isnan(b)]
         if not a.size:
             continue
-        scale, err = np.abs(a).max(), np.abs(a - b).max()
+        scale = max(np.abs(a).max(), np.nanmax(np.abs(ref[SCALE_OF[k]])) if k in SCALE_OF else 0.0)
+        err = np.abs(a - b).max()
         assert err <= RTOL * scale, f"{case} {k}: {err:.3e} > {RTOL:.0e} × {scale:.3e}"
     if case == "slab":
         assert ref["contact_active"].max() > 0  # the reference covers contact

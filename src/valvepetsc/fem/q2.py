@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from valvepetsc.fem.line import tabulate as edge_tabulate  # the edge basis (start, middle, end)
+
 #: (9, 2) reference coordinates of the Q2 nodes in local order.
 NODES = np.array(
     [[-1, -1], [1, -1], [1, 1], [-1, 1], [0, -1], [1, 0], [0, 1], [-1, 0], [0, 0]],
@@ -26,10 +28,8 @@ EDGES = np.array([[0, 4, 1], [1, 5, 2], [2, 6, 3], [3, 7, 0]], dtype=np.int64)
 
 def _line(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """1D quadratic Lagrange basis at nodes -1, 0, 1 (values (n, 3), derivatives (n, 3))."""
-    s = np.asarray(s, dtype=np.float64)
-    phi = np.stack([0.5 * s * (s - 1.0), 1.0 - s * s, 0.5 * s * (s + 1.0)], axis=-1)
-    dphi = np.stack([s - 0.5, -2.0 * s, s + 0.5], axis=-1)
-    return phi, dphi
+    phi, dphi = edge_tabulate(0.5 * (np.asarray(s, dtype=np.float64) + 1.0))
+    return phi, 0.5 * dphi
 
 
 # 1D index (0 ↔ -1, 1 ↔ 0, 2 ↔ +1) of every local node in each direction.
@@ -45,15 +45,6 @@ def tabulate(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     phi = lx[:, _IX] * ly[:, _IY]
     dphi = np.stack([dlx[:, _IX] * ly[:, _IY], lx[:, _IX] * dly[:, _IY]], axis=-1)
     return phi, dphi
-
-
-def edge_tabulate(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Quadratic edge basis at ``s`` ∈ [0, 1] for the node triple (start, middle, end).
-
-    Returns values (n, 3) and derivatives d/ds (n, 3).
-    """
-    phi, dphi = _line(2.0 * np.asarray(s, dtype=np.float64) - 1.0)
-    return phi, 2.0 * dphi
 
 
 def geometry_map(coords: np.ndarray, X: np.ndarray) -> np.ndarray:

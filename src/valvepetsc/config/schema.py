@@ -1,0 +1,298 @@
+"""The frozen settings of a run (data only, SI values), as :func:`valvepetsc.config.load`
+returns them: fluid, boundary conditions, time, leaflets (with their muscles), contact,
+cut-cell options, output; the standalone solid's case."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Mapping
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from valvepetsc.contact import Circle, HalfPlane
+
+
+SPACE_FORMS = ("uniform", "parabolic")
+
+
+TIME_FORMS = ("constant", "sin", "ramp", "table")
+
+
+
+@dataclass(frozen=True)
+class Profile:
+    """g(x, t) = amplitude · space(x) · time(t).
+
+    space: ``uniform`` (1) or ``parabolic`` (4 s (1 − s) across the part, s ∈ [0, 1]
+    along its extent in y or x); time: ``constant``, ``sin`` (sin(2π t / period)),
+    ``ramp`` (½(1 − cos(π min(t / period, 1)))) or ``table``: the factor interpolated
+    linearly in the (t [s], factor) pairs of ``table`` (a measured waveform), held at its
+    end values outside them, or repeated with period t_last − t_first if ``periodic``.
+    """
+
+    amplitude: float
+    space: str = "uniform"
+    time: str = "constant"
+    period: float = 1.0
+    table: tuple[tuple[float, float], ...] = ()
+    periodic: bool = False
+
+    def time_factor(self, t: float) -> float:
+        if self.time == "sin":
+            return math.sin(2.0 * math.pi * t / self.period)
+        if self.time == "ramp":
+            return 0.5 * (1.0 - math.cos(math.pi * min(t / self.period, 1.0)))
+        if self.time == "table":
+            ts, fs = zip(*self.table)
+            if self.periodic:
+                t = ts[0] + (t - ts[0]) % (ts[-1] - ts[0])
+            return float(np.interp(t, ts, fs))
+        return 1.0
+
+
+
+@dataclass(frozen=True)
+class BC:
+    """A condition on one named boundary part.
+
+    kind ``velocity``: components ``u1``/``u2`` (Profile or None = free); ``slip``: normal
+    velocity 0; ``pressure``: natural σ·n = −p n (Eq. 21); ``free``: traction-free;
+    ``backflow``: stabilises an open part where fluid may enter (factor ``beta``).
+    """
+
+    boundary: str
+    kind: str
+    u1: Profile | None = None
+    u2: Profile | None = None
+    p: Profile | None = None
+    beta: float = 1.0
+
+
+
+@dataclass(frozen=True)
+class MeshSpec:
+    file: Path
+    build: str | None = None
+    params: Mapping[str, float] = field(default_factory=dict)
+
+
+
+@dataclass(frozen=True)
+class Fluid:
+    rho: float
+    eta: float
+
+
+
+@dataclass(frozen=True)
+class Time:
+    """``steady`` or backward Euler / BDF2 from 0 to ``t_end`` with step ``dt``."""
+
+    steady: bool = True
+    dt: float = 0.0
+    t_end: float = 0.0
+    scheme: str = "euler"
+    save_every: int = 1
+
+
+
+@dataclass(frozen=True)
+class Post:
+    """Derived quantities of a flow run (§5; DFG benchmark normalisation).
+
+    ``forces``: boundary part whose drag/lift are computed (volume-integral form);
+    coefficients 2F / (ρ U² D).  ``pressure_points``: Δp = p(a) − p(b).
+    ``reference``: published values to print relative errors against.
+    """
+
+    forces: str | None = None
+    U_mean: float = 1.0
+    D: float = 1.0
+    pressure_points: tuple = ()
+    reference: Mapping[str, float] = field(default_factory=dict)
+    flux_x: tuple[float, ...] = ()  # vertical sections x = flux_x for the flux / leakage, one
+
+
+REFERENCE_KEYS = ("c_D", "c_L", "dp", "St", "c_D_max", "c_L_max")
+
+
+
+@dataclass(frozen=True)
+class Muscle:
+    """The papillary muscle of §5.2 as a rigid rod from its leaflet's tip to a point A that
+    slides along the wall line through its start ``A`` and may not pass x = ``stop``
+    (:mod:`valvepetsc.muscle`)."""
+
+    A: tuple[float, float]
+    stop: float
+    scaling: float | None = None
+
+
+
+@dataclass(frozen=True)
+class Leaflet:
+    """One leaflet (``[solid]``, or one entry of ``[[solid]]``): a Q2 mesh given by one of
+    three shapes (:mod:`valvepetsc.leaflets` places it):
+
+    ``straight``    a parallelogram strip whose long side ``right`` runs from ``attach`` (on
+                    a wall) to ``tip``, the other long side that one shifted along the wall
+                    (the attachment edge lies on the wall), its width normal to the strip
+                    ``thickness``;
+    ``centreline``  a strip of width ``thickness`` around the smooth curve through the
+                    points ``centreline`` (a natural cubic spline in chord length, from the
+                    attachment point on a wall to the tip), its cross-sections parallel to
+                    the wall at the attachment (a straight centre-line gives the straight
+                    strip); parts ``attachment``, ``tip``, ``left``, ``right``;
+    ``mesh``        a gmsh file ``mesh`` of 9-node quadrilaterals whose named physical
+                    lines are the parts.
+
+    ``G`` the shear modulus; ``coupled`` the part carrying γ^s; ``clamp`` the part with
+    u_s = 0 (Eq. 20); ``contact`` the parts forming γ^c against the run's contact wall
+    (default: the coupled side, §5.1); ``muscle`` its papillary muscle (§5.2) or None.
+    """
+
+    G: float
+    shape: str
+    attach: tuple[float, float] | None = None
+    tip: tuple[float, float] | None = None
+    centreline: tuple[tuple[float, float], ...] = ()
+    mesh: Path | None = None
+    thickness: float | None = None
+    n_along: int = 20
+    n_across: int = 2
+    coupled: str = "right"
+    clamp: str = "attachment"
+    contact: tuple[str, ...] | None = None
+    muscle: Muscle | None = None
+
+    @property
+    def contact_parts(self) -> tuple[str, ...]:
+        """The parts forming γ^c (§4.3)."""
+        return (self.coupled,) if self.contact is None else self.contact
+
+
+
+@dataclass(frozen=True)
+class Contact:
+    """Rigid contact of γ^c (the coupled side's nodes) with a straight fluid wall (§4.3)."""
+
+    wall: str | None = None
+    scaling: float | None = None  # complementarity c of Eq. 15's row, default G (moves no
+
+
+
+@dataclass(frozen=True)
+class CutCell:
+    eps_hat: float = 0.2
+    smoothing_layers: int = 2
+    coupling: bool = True  # False only to show that leakage tests can fail
+    free_end: bool = True
+    multiplier: str = "p1disc"  # λ^fsi space on γ^f: "p1disc" (§4.2) or "p1" (continuous)
+    ends: str = "vertex"  # an open γ^s end inside a triangle: "vertex" (made a mesh vertex,
+
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    every: int = 100
+    restart: Path | None = None
+
+
+
+@dataclass(frozen=True)
+class Run:
+    path: Path
+    name: str
+    experiment: str
+    mesh: MeshSpec
+    fluid: Fluid
+    time: Time
+    bcs: tuple[BC, ...]
+    output: Path
+    petsc: Mapping[str, Any]
+    post: Post
+    raw: Mapping[str, Any]
+    leaflets: tuple[Leaflet, ...] = ()
+    contact: Contact = Contact()
+    cutcell: CutCell = CutCell()
+    checkpoint: Checkpoint = Checkpoint()
+    probes: Mapping[str, tuple] = field(default_factory=dict)
+    snapshots: tuple[float, ...] = ()
+    solid_case: SolidCase | None = None  # experiment "solid" (then mesh and fluid are None)
+
+
+EXPERIMENTS = ("fluid", "fsi", "solid")
+
+
+STRIP_SIDES = ("left", "right", "centre")
+
+
+RIGID_BODIES = ("line", "half_plane", "circle")
+
+
+
+@dataclass(frozen=True)
+class Strip:
+    """Straight Q2 strip whose reference line runs from ``p0`` to ``p1``, lying to the
+    ``side`` of p0 → p1 (:func:`valvepetsc.solidmesh.strip`; parts ``attachment``,
+    ``tip``, ``left``, ``right``)."""
+
+    p0: tuple[float, float]
+    p1: tuple[float, float]
+    thickness: float
+    n_along: int = 20
+    n_across: int = 2
+    side: str = "left"
+
+
+
+@dataclass(frozen=True)
+class Clamp:
+    """u_s = 0 on ``parts`` for the displacement ``components`` (0: x, 1: y) (Eq. 20)."""
+
+    parts: tuple[str, ...]
+    components: tuple[int, ...] = (0, 1)
+
+
+
+@dataclass(frozen=True)
+class SolidLoad:
+    """A load on boundary part ``part``, × the load factor.
+
+    kind ``pressure``: follower pressure ``value`` (Pa, > 0 pushes into the solid);
+    ``traction``: dead traction ``value`` = (t_x, t_y) per reference length (Pa).
+    """
+
+    kind: str
+    part: str
+    value: float | tuple[float, float]
+
+
+
+@dataclass(frozen=True)
+class SolidContact:
+    """Rigid ``body`` (a :mod:`valvepetsc.contact` surface) against the nodes of ``parts``
+    (γ^c, §4.3); ``c``: complementarity scaling (Pa), default G."""
+
+    parts: tuple[str, ...]
+    body: HalfPlane | Circle
+    c: float | None = None
+
+
+
+@dataclass(frozen=True)
+class SolidCase:
+    """The ``solid`` experiment: a neo-Hookean strip (shear modulus ``G``) with clamps,
+    loads and rigid contacts, loaded quasi-statically (Eq. 4) in ``up`` steps to the full
+    loads and ``down`` steps back to none."""
+
+    strip: Strip
+    G: float
+    clamps: tuple[Clamp, ...] = ()
+    loads: tuple[SolidLoad, ...] = ()
+    contacts: tuple[SolidContact, ...] = ()
+    up: int = 10
+    down: int = 0
