@@ -44,7 +44,7 @@ $(VENV)/.pip-done: $(VENV)/.apt-done pyproject.toml
 install: $(VENV)/.pip-done  ## apt + venv + pip (skipped when done)
 
 DEFAULT_RUN := runs/slab_contact.toml
-run: install                ## the default experiment, 5.1 (make run RUN=runs/x.toml ARGS="-snes_monitor")
+run: install                ## the default experiment, 5.1 (make run RUN=runs/x.toml ARGS="-fsi_snes_monitor")
 	$(PY) -m valvepetsc run $(or $(RUN),$(DEFAULT_RUN)) $(ARGS)
 	@if [ -z "$(RUN)" ]; then $(PY) -m valvepetsc.figures out/slab_contact; fi
 
@@ -78,6 +78,13 @@ bench: install              ## where the time goes: fluid Newton iterations, FSI
 	$(PY) bench/bench_fluid.py
 	$(PY) bench/bench_step.py
 	$(MPIRUN) $(PY) bench/bench_step.py
+
+.PHONY: two-leaflets curved-leaflet
+two-leaflets: install       ## two leaflets in series in 5.1's channel, one cycle (issue 12)
+	$(PY) -m valvepetsc run runs/two_leaflets.toml $(ARGS)
+
+curved-leaflet: install     ## a pre-curved leaflet in 5.1's channel, one cycle (issue 12)
+	$(PY) -m valvepetsc run runs/curved_leaflet.toml $(ARGS)
 
 .PHONY: accuracy
 accuracy: install           ## rigid-leaflet benchmark (issue 9): position, convergence, body-fitted t -> 0 reference (ARGS="--quick")

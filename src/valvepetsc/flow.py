@@ -51,6 +51,9 @@ def load_mesh(run: Run, comm: MPI.Comm) -> TriMesh:
 #: below 1 % of the velocity (DFG 2D-1 at 460k unknowns: 6 iterations and 4 factorisations
 #: instead of 5 and 5, measured).
 NEWTON = MappingProxyType({"newton_reuse_contraction": 0.2, "newton_reuse_step": 0.01})
+#: PETSc options prefix of the flow solves (``-flow_snes_monitor``); the run file's
+#: ``[petsc]`` table is given without it.
+PREFIX = "flow_"
 
 
 class FlowSimulation:
@@ -122,7 +125,7 @@ class FlowSimulation:
         x = np.zeros(self.layout.size)
         t0 = perf_counter()
         if cfg.time.steady:
-            res = newton.solve(self.assembler, x, {**NEWTON, **cfg.petsc}, scales=self.scales)
+            res = newton.solve(self.assembler, x, {**NEWTON, **cfg.petsc}, PREFIX, scales=self.scales)
             x = res.x
             results = {"newton_its": res.its, **self.quantities(x)}
             self._write(series, 0.0, x)
@@ -155,7 +158,7 @@ class FlowSimulation:
             for term in self.naturals:
                 term.t = t
             self.dirichlet.values = self.bcs.values(t)
-            res = newton.solve(self.assembler, x, {**NEWTON, **cfg.petsc}, scales=self.scales)
+            res = newton.solve(self.assembler, x, {**NEWTON, **cfg.petsc}, PREFIX, scales=self.scales)
             x = res.x
             u_prev, u_now = u_now, self.fluid.velocity(x).copy()
             q = self.quantities(x)

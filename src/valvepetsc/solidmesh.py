@@ -54,7 +54,7 @@ class BoundaryPart:
         return len(self.edges)
 
 
-class Curve(NamedTuple):
+class SideCurve(NamedTuple):
     """A boundary part as a chain of quadratic edges in some configuration (γ^s, §4.1.1).
 
     ``points[edges[k]]`` are the (start, middle, end) points of edge ``k``; the edge is the
@@ -123,8 +123,8 @@ class SolidMesh:
             return np.zeros(0, dtype=np.int64)
         return np.unique(np.concatenate([self.part(n).nodes for n in names]))
 
-    def curve(self, name: str, x: np.ndarray | None = None) -> Curve:
-        """The part ``name`` as a :class:`Curve` in configuration ``x`` (nn, 2) (default X).
+    def curve(self, name: str, x: np.ndarray | None = None) -> SideCurve:
+        """The part ``name`` as a :class:`SideCurve` in configuration ``x`` (nn, 2) (default X).
 
         This is γ^s of §4.1.1 when ``name`` is the coupled side.
         """
@@ -132,7 +132,7 @@ class SolidMesh:
         x = self.X if x is None else np.asarray(x, dtype=np.float64).reshape(self.nn, 2)
         k = np.arange(p.ne, dtype=np.int64)
         edges = np.column_stack([2 * k, 2 * k + 1, 2 * k + 2])
-        return Curve(p.nodes.copy(), x[p.nodes].copy(), edges, p.cells.copy(), p.local.copy())
+        return SideCurve(p.nodes.copy(), x[p.nodes].copy(), edges, p.cells.copy(), p.local.copy())
 
     def cell_coords(self, x: np.ndarray | None = None) -> np.ndarray:
         """(nc, 9, 2) node coordinates of every quad in configuration ``x`` (default X)."""

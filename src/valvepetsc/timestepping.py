@@ -1,6 +1,6 @@
 """The monolithic FSI time loop with contact (§4.5, §4.6; DESIGN "One time step").
 
-Per step: (1) on the adapted mesh M* = base cut along γ^s(xⁿ) with the mapped velocity
+Per step: (1) on the adapted mesh M* = base cut along every leaflet's γ^s(xⁿ) with the mapped velocity
 and grid velocity, (2) Newton for all six fields (``uf pf us ps lf lc``), (3) xⁿ⁺¹ =
 xⁿ + Δt u_s, (4) cut the base mesh along γ^s(xⁿ⁺¹) → M**, (5) ALE-map u to M** (which is
 the next step's M*).  A step whose Newton fails is retried with Δt/2 (up to
@@ -46,6 +46,9 @@ from valvepetsc.solid import residual_scales as solid_scales
 from valvepetsc.solidmesh import SolidMesh
 
 MAX_HALVINGS = 3
+#: PETSc options prefix of the FSI solves (``-fsi_snes_monitor``); the run file's
+#: ``[petsc]`` table is given without it.
+PREFIX = "fsi_"
 HISTORY = ("step", "t", "dt", "tip_x", "tip_y", "contact_active", "contact_force", "gap_min",
            "dp", "F_x", "F_y", "p_tip_min", "q_in", "q_section", "q_swept", "leak", "A_x", "stop_gap", "stop_force",
            "rod_force", "rod_error", "triangles", "coupling_edges",
@@ -144,7 +147,8 @@ class Step(NamedTuple):
 
 
 class FSISimulation:
-    """Experiment 5.1-type runs: a leaflet in a channel with contact on a wall.
+    """Experiment 5.1/5.2-type runs: leaflets (one or several) in a channel with contact on
+    a wall.
 
     ``run()`` marches to ``t_end``, writing ``history.csv``, XDMF series of the fluid
     (adapted mesh), the solid and λ^fsi, snapshots at the requested times, and an HDF5
@@ -191,11 +195,8 @@ class FSISimulation:
         names = ["solid"] if len(specs) == 1 else [f"solid[{i}]" for i in range(len(specs))]
         bodies, n0 = [], 0
         for spec, name in zip(specs, names):
-            mesh = place(spec, self.base, f"{self.cfg.path}: {name}")
-            try:
-                cn = mesh.boundary_nodes(spec.contact_parts) if self.wall else np.zeros(0, int)
-            except MeshError as e:
-                raise ConfigError(f"{self.cfg.path}: {name}: {e}") from None
+            mesh = place(spec, self.base, f"{self.cfg.path}: {name}")  # checks the parts too
+            cn = mesh.boundary_nodes(spec.contact_parts) if self.wall else np.zeros(0, int)
             tip = int(mesh.part(spec.coupled).nodes[-1])
             ell = float(np.linalg.norm(mesh.X[tip] - np.array(spec.muscle.A))) if spec.muscle else float("nan")
             bodies.append(Body(spec, mesh, slice(n0, n0 + mesh.nn), cn, tip, ell))
@@ -280,7 +281,8 @@ class FSISimulation:
         t0 = perf_counter()
         sy = self._system(am, st, dt, t, predict)
         layout = sy.layout
-        res = newton.solve(sy.assembler, sy.x0, {**NEWTON, **self.cfg.petsc}, scales=self.scales, reuse=self.reuse)
+        res = newton.solve(sy.assembler, sy.x0, {**NEWTON, **self.cfg.petsc}, PREFIX, scales=self.scales,
+                           reuse=self.reuse)
         x = res.x
         us = x[layout.field_slice("us")].copy()
         xs = st.xs + dt * np.concatenate([self._solid_velocity(layout, x, i) for i in range(len(self.bodies))])
@@ -467,70 +469,90 @@ class FSISimulation:
 
     # -- the run ---------------------------------------------------------------------------
     def run(self, n_steps: int | None = None) -> list[dict]:
-        """March from the current state to ``t_end`` (or ``n_steps`` steps); return the history."""
-        cfg, rank = self.cfg, self.comm.rank
-        dt0, t_end = cfg.time.dt, cfg.time.t_end
-        total = int(round(t_end / dt0))
+        """March from the current state to ``t_end`` (or ``n_steps`` steps); return the
+        history.  Per step: :meth:`_advance` (one step of DESIGN's algorithm,
+        :meth:`_try_step`, retried with Δt/2 on failure), accept it, :meth:`_output`."""
+        dt0, t_end = self.cfg.time.dt, self.cfg.time.t_end
         last = None if n_steps is None else self.state.step + n_steps
-        resumed = self.state.step > 0
-        columns = HISTORY + tuple(f"{k}_{i}" for i in range(1, len(self.bodies)) for k in BODY_COLUMNS)
-        hist = io.History(self.out / "history.csv", columns, rank, append=resumed)
-        tag = f"_from{self.state.step}" if resumed else ""  # a resumed run starts new series
-        series = {k: io.XDMFSeries(self.out / f"{k}{tag}.xdmf", rank) for k in ("fluid", "solid", "lambda")}
-        snaps = sorted(cfg.snapshots)
-        self._say(f"{cfg.name}: {self.base.nt} base triangles, solid {' + '.join(str(b.mesh.nc) for b in self.bodies)} Q2, "
-                  f"from step {self.state.step + 1} (t = {self.state.t:.6g}) to t = {t_end:.6g}, "
-                  f"{self.comm.size} rank(s)")
-        rows = []
-        wall = perf_counter()
-        while self.state.t < t_end - 1e-9 * dt0 and (last is None or self.state.step < last):
-            rest = t_end - self.state.t  # after a halved step the grid is shifted: land on t_end
-            dt = dt0 if rest > dt0 * (1 - 1e-9) else rest
-            for attempt in range(MAX_HALVINGS + 1):
-                try:
-                    nxt, new, q = self._try_step(dt, predict=attempt == 0)  # a retry: no extrapolation
-                    break
-                except SolidEscaped as e:
-                    self._write_checkpoint()
-                    hist.close()
-                    raise SolidEscaped(f"{e}; step {self.state.step + 1} rejected, last good state "
-                                       f"(t = {self.state.t:.6g}) in {self.out / 'checkpoint.h5'}") from None
-                except (newton.NewtonFailure, CutCellError) as e:
-                    if attempt == MAX_HALVINGS:
-                        self._write_checkpoint()
-                        hist.close()
-                        self.reuse.close()
-                        raise StepFailure(f"step {self.state.step + 1} (t = {self.state.t + dt:.6g}) failed "
-                                          f"with Δt = {dt:.3g}: {e}; stopped, last good state "
-                                          f"(t = {self.state.t:.6g}) in {self.out / 'checkpoint.h5'}") from None
-                    self._say(f"  step {self.state.step + 1}: {e}; retrying with Δt = {dt / 2:.3g}")
-                    dt /= 2
-            t_prev = self.state.t
-            self.state, self.adapted = nxt, new
-            hist.append(q)
-            rows.append(q)
-            n = nxt.step
-            done = nxt.t >= t_end - 1e-9 * dt0 or n == last
-            if n % cfg.time.save_every == 0 or done:
-                self._write_fields(series, nxt.t)
-            for ts in snaps:
-                if t_prev < ts - 1e-12 <= nxt.t - 1e-12 or abs(nxt.t - ts) < 1e-12:
-                    self._snapshot(ts)
-            if n % cfg.checkpoint.every == 0 or done:
-                self._write_checkpoint()
-            self._say(f"step {n:5d}/{total} t={nxt.t:.4f} newton {q['newton_its']} "
-                      f"tip=({q['tip_x'] * 100:.3f},{q['tip_y'] * 100:.3f}) cm contact {q['contact_active']} "
-                      f"dp={q['dp']:.2f} Pa tri {q['triangles']} cpl {q['coupling_edges']} "
-                      f"{q['t_step']:.2f} s")
-        hist.close()
-        self.reuse.close()
+        out = self._open_output()
+        rows, wall = [], perf_counter()
+        try:
+            while self.state.t < t_end - 1e-9 * dt0 and (last is None or self.state.step < last):
+                rest = t_end - self.state.t  # after a halved step the grid is shifted: land on t_end
+                t_prev = self.state.t
+                self.state, self.adapted, q = self._advance(dt0 if rest > dt0 * (1 - 1e-9) else rest)
+                rows.append(q)
+                self._output(out, q, t_prev, self.state.t >= t_end - 1e-9 * dt0 or self.state.step == last)
+        finally:
+            out.history.close()
+            self.reuse.close()
         if rows:
             summ = summary(rows, perf_counter() - wall)
-            if rank == 0:
+            if self.comm.rank == 0:
                 io.write_json(self.out / "summary.json", summ)
             for k, v in summ.items():
                 self._say(f"  {k:>20s} = {v}")
         return rows
+
+    def _advance(self, dt: float) -> tuple[State, AdaptedMesh, dict]:
+        """One step from the current state, retried from the last values with Δt/2 (up to
+        ``MAX_HALVINGS`` times) when Newton or the cut fails; the last good state is
+        checkpointed before :class:`StepFailure` or :class:`SolidEscaped` is raised."""
+        where = f"last good state (t = {self.state.t:.6g}) in {self.out / 'checkpoint.h5'}"
+        attempt = 0
+        while True:
+            try:
+                return self._try_step(dt, predict=attempt == 0)  # a retry: no extrapolation
+            except SolidEscaped as e:
+                self._write_checkpoint()
+                raise SolidEscaped(f"{e}; step {self.state.step + 1} rejected, {where}") from None
+            except (newton.NewtonFailure, CutCellError) as e:
+                if attempt == MAX_HALVINGS:
+                    self._write_checkpoint()
+                    raise StepFailure(f"step {self.state.step + 1} (t = {self.state.t + dt:.6g}) failed "
+                                      f"with Δt = {dt:.3g}: {e}; stopped, {where}") from None
+                self._say(f"  step {self.state.step + 1}: {e}; retrying with Δt = {dt / 2:.3g}")
+                dt /= 2
+                attempt += 1
+
+    def _open_output(self) -> "_Output":
+        """The history and XDMF series of this run (a resumed run appends to the history
+        and starts new series); prints the run's first line."""
+        cfg, rank, st = self.cfg, self.comm.rank, self.state
+        resumed = st.step > 0
+        columns = HISTORY + tuple(f"{k}_{i}" for i in range(1, len(self.bodies)) for k in BODY_COLUMNS)
+        tag = f"_from{st.step}" if resumed else ""
+        self._say(f"{cfg.name}: {self.base.nt} base triangles, solid {' + '.join(str(b.mesh.nc) for b in self.bodies)}"
+                  f" Q2, from step {st.step + 1} (t = {st.t:.6g}) to t = {cfg.time.t_end:.6g}, "
+                  f"{self.comm.size} rank(s)")
+        return _Output(io.History(self.out / "history.csv", columns, rank, append=resumed),
+                       {k: io.XDMFSeries(self.out / f"{k}{tag}.xdmf", rank) for k in ("fluid", "solid", "lambda")},
+                       sorted(cfg.snapshots))
+
+    def _output(self, out: "_Output", q: dict, t_prev: float, done: bool) -> None:
+        """Write an accepted step: its history row, the fields every ``save_every`` steps,
+        the snapshots it passed, the checkpoint every ``checkpoint.every`` steps."""
+        cfg, st = self.cfg, self.state
+        out.history.append(q)
+        if st.step % cfg.time.save_every == 0 or done:
+            self._write_fields(out.series, st.t)
+        for ts in out.snapshots:
+            if t_prev < ts - 1e-12 <= st.t - 1e-12 or abs(st.t - ts) < 1e-12:
+                self._snapshot(ts)
+        if st.step % cfg.checkpoint.every == 0 or done:
+            self._write_checkpoint()
+        self._say(f"step {st.step:5d}/{int(round(cfg.time.t_end / cfg.time.dt))} t={st.t:.4f} newton "
+                  f"{q['newton_its']} tip=({q['tip_x'] * 100:.3f},{q['tip_y'] * 100:.3f}) cm contact "
+                  f"{q['contact_active']} dp={q['dp']:.2f} Pa tri {q['triangles']} cpl {q['coupling_edges']} "
+                  f"{q['t_step']:.2f} s")
+
+
+class _Output(NamedTuple):
+    """Where a run writes: ``history.csv``, the XDMF series, the snapshot times."""
+
+    history: io.History
+    series: dict
+    snapshots: list
 
 
 class StepFailure(RuntimeError):
