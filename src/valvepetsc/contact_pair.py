@@ -65,9 +65,9 @@ within ``reach`` of its own edges' (sorted along one axis, not all pairs), plus 
 either side.  A converged state that needs an edge outside a window raises
 :class:`ContactReachError` rather than return a wrong answer.
 
-Dofs: the term numbers u_s of both surfaces' nodes through the layout (``us``) and its
-multipliers as ``lc[first + i]`` for slave chain node i, so a layout with one block per
-body changes only :meth:`PairContactTerm._dofs`.
+Dofs: the term numbers u_s of both surfaces' nodes through the layout (``us``, each in
+its body's block: the two surfaces may belong to one solid mesh or to two leaflets) and
+its multipliers as ``lc[first + i]`` of the slave body's block for slave chain node i.
 """
 
 from __future__ import annotations
@@ -199,9 +199,10 @@ class PairContactTerm:
     Parameters
     ----------
     slave, master : node numbers of the two chains (:func:`ccw_chain`), each
-        counter-clockwise around its own body, disjoint.
+        counter-clockwise around its own body, disjoint if on one body.
     layout : a Layout with fields ``us`` and ``lc``.
-    xn : (nn, 2) configuration x^n of the solid (indexed by node number).
+    xn : (nn, 2) configuration x^n of the solid (indexed by node number), or a pair
+        (slave body's, master body's) when the chains lie on two bodies.
     c : complementarity scaling > 0, force per length² (e.g. G); moves no converged
         solution, only Newton's path.
     dt : Δt; x^{n+1} = x^n + Δt u_s.
@@ -212,17 +213,19 @@ class PairContactTerm:
     gap : ``"node"``: each row's gap is δ_i at the slave node (collocation, §4.3);
         ``"mortar"``: its weighted mean ḡ_i = ∫Φ_i g ds / ∫Φ_i ds over the node's support.
     quadrature : Gauss points per sub-segment (3: exact for flat contact, degree 5).
+    bodies : (slave body, master body): the layout blocks of their ``us`` (and the
+        slave's ``lc``); default one body.
     """
 
-    def __init__(self, slave: np.ndarray, master: np.ndarray, layout, xn: np.ndarray,
+    def __init__(self, slave: np.ndarray, master: np.ndarray, layout, xn,
                  c: float = 1.0, dt: float = 1.0, first: int = 0, reach: float | None = None,
-                 gap: str = "node", quadrature: int = 3):
+                 gap: str = "node", quadrature: int = 3, bodies: tuple[int, int] = (0, 0)):
         slave = np.asarray(slave, dtype=np.int64)
         master = np.asarray(master, dtype=np.int64)
         for name, ch in (("slave", slave), ("master", master)):
             if ch.ndim != 1 or len(ch) < 3 or len(ch) % 2 == 0:
                 raise MeshError(f"{name} chain needs 2k+1 >= 3 nodes, got {ch.shape}")
-        if np.intersect1d(slave, master).size:
+        if bodies[0] == bodies[1] and np.intersect1d(slave, master).size:
             raise MeshError("slave and master chains share nodes")
         if not (c > 0 and np.isfinite(c)) or not (dt > 0 and np.isfinite(dt)):
             raise ValueError(f"contact scaling c and dt must be > 0, got c={c}, dt={dt}")
@@ -232,7 +235,9 @@ class PairContactTerm:
         self.nodes, self.master, self.c, self.dt = slave, master, float(c), float(dt)
         self.points = np.concatenate([slave, master])
         self.ms = len(slave)
-        self.xn = np.asarray(xn, dtype=np.float64)[self.points].copy()
+        xs, xm = (xn, xn) if bodies[0] == bodies[1] else xn
+        self.xn = np.concatenate([np.asarray(xs, dtype=np.float64)[slave],
+                                  np.asarray(xm, dtype=np.float64)[master]])
         sx, mx = self.xn[:self.ms], self.xn[self.ms:]
         if reach is None:
             chords = [np.linalg.norm(p[2::2] - p[:-2:2], axis=1).max() for p in (sx, mx)]
@@ -241,17 +246,14 @@ class PairContactTerm:
         self.window = candidate_windows(sx, mx, self.reach)
         self.weight = tributary_lengths(sx, quadrature)
         self.sq, self.wq = gauss_line(quadrature)
-        self.lc0 = int(layout.offset["lc"]) + int(first)
-        if first + self.ms > layout.sizes["lc"]:
-            raise ValueError(f"layout has {layout.sizes['lc']} contact multipliers, "
+        lc = layout.block("lc", bodies[0])
+        self.lc0 = lc.start + int(first)
+        if first + self.ms > lc.stop - lc.start:
+            raise ValueError(f"layout has {lc.stop - lc.start} contact multipliers, "
                              f"need {first + self.ms}")
-        self.udofs = self._dofs(layout, self.points)
+        self.udofs = np.concatenate([layout.dofs("us", slave, bodies[0]),
+                                     layout.dofs("us", master, bodies[1])])
         self.dofs = self._element_dofs()
-
-    @staticmethod
-    def _dofs(layout, nodes: np.ndarray) -> np.ndarray:
-        """(len(nodes), 2) global u_s dofs of solid nodes."""
-        return layout.offset["us"] + 2 * nodes[:, None] + np.arange(2)
 
     def _element_dofs(self) -> np.ndarray:
         ms, nem = self.ms, (len(self.master) - 1) // 2

@@ -4,14 +4,15 @@ Jacobian against finite differences, a cantilever's tip on a cantilever against
 Euler–Bernoulli, release, the candidate search and bad input.  Run with ``-s`` to see the
 measured errors and Newton iteration counts."""
 
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from mpi4py import MPI
 
 from valvepetsc.contact_pair import (GAPS, ContactReachError, PairContactTerm,
                                      candidate_windows, ccw_chain)
 from valvepetsc.fem import q2
+from valvepetsc.layout import Layout
 from valvepetsc.mesh import MeshError
 from valvepetsc.solid import (Displacement, PairContact, Pressure, SolidProblem, build_terms,
                               layout_for, quasi_static)
@@ -132,7 +133,7 @@ def _curved_pair(seed=0):
     xm = np.linspace(1.1, -0.1, 2 * 5 + 1)
     master = np.column_stack([xm, 0.05 * np.sin(2 * xm)])
     X = np.vstack([slave, master]) + rng.normal(0.0, 0.003, (len(xs) + len(xm), 2))
-    layout = SimpleNamespace(offset={"us": 0, "lc": 2 * len(X)}, sizes={"lc": len(xs)})
+    layout = Layout({"us": 2 * len(X), "lc": len(xs)}, MPI.COMM_SELF)
     nodes = np.arange(len(X))
     return X, nodes[: len(xs)], nodes[len(xs):], layout, rng
 
@@ -182,6 +183,29 @@ def test_candidate_windows_equal_all_pairs():
         want = (hit.min(), hit.max() + 1) if len(hit) else (0, 0)
         assert tuple(got[i]) == want, i
     assert (got[:, 1] > got[:, 0]).sum() > 10
+
+
+@pytest.mark.parametrize("gap", GAPS)
+def test_pair_on_two_bodies_is_the_pair_on_one(gap):
+    """The slave and the master on two leaflets (their own node numbers and layout blocks,
+    the master's body first) give the element arrays of the same pair on one mesh."""
+    X, slave, master, one, rng = _curved_pair()
+    two = Layout({"us": [2 * len(master), 2 * len(slave)], "lc": [3, len(slave) + 2]},
+                 MPI.COMM_SELF)
+    t1 = PairContactTerm(slave, master, one, X, c=1.3, dt=0.7, reach=0.3, gap=gap)
+    t2 = PairContactTerm(np.arange(len(slave)), np.arange(len(master)), two,
+                         (X[slave], X[master]), c=1.3, dt=0.7, first=2, reach=0.3, gap=gap,
+                         bodies=(1, 0))
+    assert t2.lc0 == two.block("lc", 1).start + 2
+    x1 = np.concatenate([rng.normal(0.0, 0.01, 2 * len(X)), rng.uniform(0.0, 1.0, len(slave))])
+    x2 = np.zeros(two.size)
+    x2[t2.udofs] = x1[t1.udofs]
+    x2[t2.lc0:t2.lc0 + t2.n] = x1[t1.lc0:t1.lc0 + t1.n]
+    cells = np.arange(t1.n)
+    A1, b1 = t1.element_arrays(x1, cells)
+    A2, b2 = t2.element_arrays(x2, cells)
+    assert np.array_equal(A1, A2) and np.array_equal(b1, b2)
+    assert np.array_equal(t1.state(x1)[1], t2.state(x2)[1])
 
 
 def test_contact_leaving_its_window_is_an_error():
