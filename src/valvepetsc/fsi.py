@@ -26,6 +26,10 @@ dofs impose u^f(x_end) = u^s(end) at the curve end.
 Eq. 18: a multiplier component whose fluid velocity is prescribed by a Dirichlet
 condition (at a γ^f vertex on a wall; at the free end when every fluid node that carries
 it is prescribed) is set to zero: λ·n = 0, the coupling is disabled in that direction.
+Likewise the λ of a chain edge that an earlier curve's γ^f holds too
+(``AdaptedMesh.gamma_f_shared``: two leaflets touching, their chains merged by the
+adapter): the fluid there is tied to the earlier leaflet only, the other held against it
+by the leaflet–leaflet contact (:mod:`valvepetsc.contact_pair`).
 """
 
 from __future__ import annotations
@@ -64,6 +68,8 @@ class Coupling:
         self.tau = np.asarray(adapted.gamma_f_segment[body], float) + np.asarray(adapted.gamma_f_s[body])
         # τ: curve parameter (segment + s) of each chain vertex
         self.n_edges = len(self.edges)
+        shared = adapted.gamma_f_shared[body] if adapted.gamma_f_shared else ()
+        self.shared = np.asarray(shared, dtype=bool) if len(shared) else np.zeros(self.n_edges, bool)
         if np.any(self.edges < 0):
             raise CutCellError(f"γ^f has {int(np.sum(self.edges < 0))} break(s): no fluid edge "
                                "joins two consecutive γ^f vertices")
@@ -134,6 +140,17 @@ class Coupling:
         ldofs = layout.dofs("lf", stride * np.arange(self.n_edges)[:, None] + np.arange(4), self.body)
         dofs = np.hstack([udofs, sdofs, ldofs]).astype(np.int64)
         disabled = np.isin(udofs[:, [0, 1, 2, 3]], fluid_dirichlet)  # (ne, 4): (start, end) × c
+        # an edge shared with an earlier curve's γ^f (two leaflets touching, the fluid
+        # between them squeezed out) is coupled to that curve's body only; a continuous
+        # λ keeps the end it shares with an edge of its own
+        shared = self.shared
+        if self.continuous:
+            own = np.zeros(len(self.vertices), dtype=bool)
+            own[:-1] |= ~shared
+            own[1:] |= ~shared
+            disabled |= ~np.column_stack([own[:-1], own[:-1], own[1:], own[1:]])
+        else:
+            disabled |= shared[:, None]
         return dofs, A, np.unique(ldofs[disabled])
 
     def edge_multipliers(self, lf: np.ndarray) -> np.ndarray:
