@@ -19,7 +19,7 @@ from valvepetsc.config import ConfigError, Run
 from valvepetsc.fluid import (FluidTerm, VelocityConditions, fluid_sizes, natural_terms, residual_scales,
                               velocity_dofs, velocity_scale)
 from valvepetsc.layout import Layout
-from valvepetsc.mesh import MeshError, TriMesh, read_msh
+from valvepetsc.mesh import MeshError, TriMesh, mirrored, read_msh
 
 
 def load_mesh(run: Run, comm: MPI.Comm) -> TriMesh:
@@ -43,7 +43,13 @@ def load_mesh(run: Run, comm: MPI.Comm) -> TriMesh:
         comm.Barrier()
     if not path.is_file():
         raise ConfigError(f"{run.path}: mesh file not found: {path}")
-    return read_msh(path)
+    mesh = read_msh(path)
+    if run.mesh.mirror:  # a half-channel mesh and its mirror image (issue 13)
+        try:
+            mesh = mirrored(mesh, run.mesh.mirror)
+        except MeshError as e:
+            raise ConfigError(f"{run.path}: mesh.mirror: {e}") from None
+    return mesh
 
 
 #: Newton defaults of flow runs (over valvepetsc.petsc.DEFAULTS, under the run file's

@@ -11,7 +11,7 @@ in the checkpoint.
 from __future__ import annotations
 
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from time import perf_counter
 from types import MappingProxyType
@@ -41,6 +41,7 @@ from valvepetsc.leaflets import check_apart, place
 from valvepetsc.mesh import MeshError, TriMesh
 from valvepetsc.petsc import EVENTS
 from valvepetsc.muscle import ChordTerm
+from valvepetsc.contact_pair import PairContactTerm, ccw_chain
 from valvepetsc.solid import ContactTerm, SolidTerm
 from valvepetsc.solid import residual_scales as solid_scales
 from valvepetsc.solidmesh import SolidMesh
@@ -56,6 +57,8 @@ HISTORY = ("step", "t", "dt", "tip_x", "tip_y", "contact_active", "contact_force
 #: The columns of each leaflet (suffixed ``_i`` for leaflet i ≥ 1).
 BODY_COLUMNS = ("tip_x", "tip_y", "contact_active", "contact_force", "gap_min", "F_x", "F_y", "p_tip_min",
                 "q_section", "q_swept", "leak", "A_x", "stop_gap", "stop_force", "rod_force", "rod_error")
+#: The columns of each leaflet–leaflet contact pair (suffixed ``_k`` for pair k ≥ 1).
+PAIR_COLUMNS = ("pair_active", "pair_force", "pair_gap_min", "pair_lambda_min")
 NO_MUSCLE = dict.fromkeys(("A_x", "stop_gap", "stop_force", "rod_force", "rod_error"), float("nan"))
 #: Newton defaults of the FSI runs (over valvepetsc.petsc.DEFAULTS, under the run file's
 #: [petsc] table and the command line).
@@ -98,6 +101,7 @@ class Body:
     contact_nodes: np.ndarray
     tip: int
     ell: float = float("nan")
+    pair_lc: int = 0  # multipliers of the leaflet–leaflet contacts it is the slave of
 
     @property
     def n_us(self) -> int:
@@ -106,8 +110,9 @@ class Body:
 
     @property
     def n_lc(self) -> int:
-        """Size of its ``lc`` block: one λ^c per γ^c node [and the muscle's μ, λ_A]."""
-        return len(self.contact_nodes) + 2 * (self.spec.muscle is not None)
+        """Size of its ``lc`` block: one λ^c per γ^c node (wall), per slave node of each pair
+        it is the slave of [and the muscle's μ, λ_A]."""
+        return len(self.contact_nodes) + self.pair_lc + 2 * (self.spec.muscle is not None)
 
 
 @dataclass
@@ -144,6 +149,18 @@ class Step(NamedTuple):
     chords: tuple  # the muscles, each with its leaflet's index ``body``
     assembler: Assembler
     x0: np.ndarray
+    pairs: tuple = ()  # the leaflet–leaflet contacts (PairContactTerm)
+
+
+class Pair(NamedTuple):
+    """A leaflet–leaflet contact: slave and master leaflets, their γ^c chains and where the
+    slave's multipliers start in its ``lc`` block."""
+
+    slave: int
+    master: int
+    slave_chain: np.ndarray
+    master_chain: np.ndarray
+    first: int
 
 
 class FSISimulation:
@@ -164,7 +181,7 @@ class FSISimulation:
                 self.base.tag(bc.boundary)
         except MeshError as e:
             raise ConfigError(f"{run.path}: {e}") from None
-        self.bodies = self._place(run.leaflets)
+        self.bodies, self.pairs = self._contact_pairs(self._place(run.leaflets), run.contact.pairs)
         self.smoothing = SmoothingOptions(layers=run.cutcell.smoothing_layers)
         self.boundary = Boundary(self.base)
         self.out = Path(run.output)
@@ -189,6 +206,18 @@ class FSISimulation:
             self.state.u = np.zeros((self.adapted.mesh.n_p2plus, 2))
             self.state.u_grid = np.zeros_like(self.state.u)
         self.last: dict = {}
+
+    @staticmethod
+    def _contact_pairs(bodies, pairs) -> tuple[tuple[Body, ...], tuple[Pair, ...]]:
+        """The leaflet–leaflet contacts: each slave's γ^c chain against its master's, the
+        slave's multipliers after its wall contact's in its ``lc`` block."""
+        bodies, out = list(bodies), []
+        for s, m in pairs:
+            bs, bm = bodies[s], bodies[m]
+            sc, mc = ccw_chain(bs.mesh, bs.spec.contact_parts), ccw_chain(bm.mesh, bm.spec.contact_parts)
+            out.append(Pair(s, m, sc, mc, len(bs.contact_nodes) + bs.pair_lc))
+            bodies[s] = replace(bs, pair_lc=bs.pair_lc + len(sc))
+        return tuple(bodies), tuple(out)
 
     def _place(self, specs) -> tuple[Body, ...]:
         """The leaflets in the channel (:mod:`valvepetsc.leaflets`), checked apart."""
@@ -245,7 +274,11 @@ class FSISimulation:
         chords = [ChordTerm(layout, b.tip, st.xs[b.nodes], st.a[i], b.spec.muscle.A[1], b.ell, b.spec.muscle.stop,
                             b.spec.muscle.scaling or b.spec.G, dt, body=i)
                   for i, b in enumerate(B) if b.spec.muscle is not None]
-        terms = [fluid, *naturals, *solids, *contacts, *chords]
+        pairs = [PairContactTerm(p.slave_chain, p.master_chain, layout,
+                                 (st.xs[B[p.slave].nodes], st.xs[B[p.master].nodes]),
+                                 cfg.contact.scaling or B[p.slave].spec.G, dt, p.first,
+                                 gap=cfg.contact.gap, bodies=(p.slave, p.master)) for p in self.pairs]
+        terms = [fluid, *naturals, *solids, *contacts, *pairs, *chords]
         disabled = [np.zeros(0, np.int64)]
         for c in couplings:
             cterms, off = coupling_terms(c, layout, vbc.dofs)
@@ -265,7 +298,8 @@ class FSISimulation:
         x0[layout.field_slice("ps")] = st.ps
         x0[layout.field_slice("lc")] = _extrapolate(st.lc, st.dlc if predict else None, dt)
         x0[dofs] = vals
-        return Step(layout, fluid, tuple(solids), tuple(contacts), tuple(couplings), tuple(chords), assembler, x0)
+        return Step(layout, fluid, tuple(solids), tuple(contacts), tuple(couplings), tuple(chords), assembler, x0,
+                    tuple(pairs))
 
     def _solid_velocity(self, layout: Layout, x: np.ndarray, body: int) -> np.ndarray:
         """(nn, 2) u_s of one body from the global state."""
@@ -358,6 +392,13 @@ class FSISimulation:
             r["leak"] = r["q_section"] - r["q_swept"]
             r.update(chords[i].state(x) if i in chords else NO_MUSCLE)
             q.update({k if i == 0 else f"{k}_{i}": v for k, v in r.items()})
+        for k, pt in enumerate(sy.pairs):
+            lam, delta, active = pt.state(x)
+            seen = np.isfinite(delta)
+            r = {"pair_active": int(active.sum()), "pair_force": float(lam[active].sum()),
+                 "pair_gap_min": float(delta[seen].min()) if seen.any() else float("nan"),
+                 "pair_lambda_min": float(lam[active].min()) if active.any() else float("nan")}
+            q.update({c if k == 0 else f"{c}_{k}": v for c, v in r.items()})
         return q
 
     @staticmethod
@@ -520,7 +561,8 @@ class FSISimulation:
         and starts new series); prints the run's first line."""
         cfg, rank, st = self.cfg, self.comm.rank, self.state
         resumed = st.step > 0
-        columns = HISTORY + tuple(f"{k}_{i}" for i in range(1, len(self.bodies)) for k in BODY_COLUMNS)
+        columns = HISTORY + tuple(f"{k}_{i}" for i in range(1, len(self.bodies)) for k in BODY_COLUMNS) \
+            + tuple(c if k == 0 else f"{c}_{k}" for k in range(len(self.pairs)) for c in PAIR_COLUMNS)
         tag = f"_from{st.step}" if resumed else ""
         self._say(f"{cfg.name}: {self.base.nt} base triangles, solid {' + '.join(str(b.mesh.nc) for b in self.bodies)}"
                   f" Q2, from step {st.step + 1} (t = {st.t:.6g}) to t = {cfg.time.t_end:.6g}, "

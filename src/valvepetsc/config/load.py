@@ -15,6 +15,7 @@ from valvepetsc.config.schema import (EXPERIMENTS, REFERENCE_KEYS, RIGID_BODIES,
                                       Strip, Time)
 from valvepetsc.config.units import ConfigError, Table, count, part_names, point, quantity, tables, vector
 from valvepetsc.contact import Circle, HalfPlane, Line
+from valvepetsc.contact_pair import GAPS
 
 
 def _waveform(v: Any, root: Path, where: str) -> tuple[tuple[float, float], ...]:
@@ -279,6 +280,20 @@ def _solid_contact(t: Table) -> SolidContact:
 
 
 
+def _pairs(v: list, n: int, where: str) -> tuple[tuple[int, int], ...]:
+    """Leaflet–leaflet contact pairs [slave, master] (0-based ``[[solid]]`` indices)."""
+    out = []
+    for i, p in enumerate(v):
+        if (not isinstance(p, list) or len(p) != 2 or not all(type(k) is int for k in p)
+                or not all(0 <= k < n for k in p) or p[0] == p[1]):
+            raise ConfigError(f"{where}[{i}]: a pair is [slave, master], two different leaflet "
+                              f"indices in 0..{n - 1}, got {p!r}")
+        out.append((p[0], p[1]))
+    if len(set(out)) != len(out):
+        raise ConfigError(f"{where}: a pair is given twice")
+    return tuple(out)
+
+
 def _solid_case(top: Table) -> SolidCase:
     """Tables of a ``solid`` run file: ``[mesh]`` (the strip), ``[material]`` G,
     ``[[clamp]]``, ``[[pressure]]``, ``[[traction]]``, ``[[contact]]``, ``[steps]``."""
@@ -321,7 +336,7 @@ def load(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Run:
     else:
         m = top.sub("mesh")
         mesh = MeshSpec(Path(m.get("file", kind=str)), m.get("build", None, str),
-                        MappingProxyType(dict(m.get("params", {}, dict))))
+                        MappingProxyType(dict(m.get("params", {}, dict))), m.get("mirror", None, str))
         m.done()
 
         f = top.sub("fluid")
@@ -357,7 +372,11 @@ def load(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Run:
             raise ConfigError(f"{path}.time: an fsi run is time-dependent (steady = false)")
         extra["leaflets"] = _leaflets(top)
         ct = top.sub("contact", {})
-        extra["contact"] = Contact(ct.get("wall", None, str), ct.q("scaling", "pressure", None, positive=True))
+        extra["contact"] = Contact(ct.get("wall", None, str),
+                                   _pairs(ct.get("pairs", [], list), len(extra["leaflets"]), f"{ct.where}.pairs"),
+                                   ct.get("gap", "node", str), ct.q("scaling", "pressure", None, positive=True))
+        if extra["contact"].gap not in GAPS:
+            raise ConfigError(f"{ct.where}.gap: '{extra['contact'].gap}' is not one of {', '.join(GAPS)}")
         ct.done()
         extra["cutcell"] = _cutcell(top.sub("cutcell", {}))
         ck = top.sub("checkpoint", {})
