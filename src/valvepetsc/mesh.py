@@ -67,17 +67,26 @@ class TriMesh:
         return self.nv + self.ne + self.nt
 
     def cell_nodes(self) -> np.ndarray:
-        """(nt, 7) P2+ node numbers of every triangle in local order."""
-        nv, ne = self.nv, self.ne
-        return np.column_stack(
-            [self.triangles, nv + self.tri_edges, nv + ne + np.arange(self.nt)]
-        ).astype(np.int64)
+        """(nt, 7) P2+ node numbers of every triangle in local order (read-only, kept)."""
+        return self._kept("_cell_nodes", lambda: np.column_stack(
+            [self.triangles, self.nv + self.tri_edges, self.nv + self.ne + np.arange(self.nt)]
+        ).astype(np.int64))
 
     def cell_coords(self) -> np.ndarray:
-        """(nt, 6, 2) geometry nodes: three vertices then three midside nodes."""
-        return np.concatenate(
-            [self.points[self.triangles], self.midpoints[self.tri_edges]], axis=1
-        )
+        """(nt, 6, 2) geometry nodes: three vertices then three midside nodes (read-only,
+        kept: a mesh is not changed in place)."""
+        return self._kept("_cell_coords", lambda: np.concatenate(
+            [self.points[self.triangles], self.midpoints[self.tri_edges]], axis=1))
+
+    def _kept(self, name: str, make) -> np.ndarray:
+        """A derived array computed once per mesh (step quantities, locators and terms all
+        ask for the same ones) and returned read-only."""
+        a = self.__dict__.get(name)
+        if a is None:
+            a = make()
+            a.flags.writeable = False
+            object.__setattr__(self, name, a)
+        return a
 
     def tag(self, name: str) -> int:
         """Id of a named boundary part; :class:`MeshError` naming the known ones."""
