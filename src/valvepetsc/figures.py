@@ -133,7 +133,7 @@ def fig_multiplier(snaps, out: Path) -> None:
         if "lambda" not in s:
             continue
         lam = s["lambda"]  # (edge, end, component)
-        sig = s["sigma"] / max(s["sigma"].max(), 1e-300)
+        sig = s["tau"] / max(s["tau"].max(), 1e-300)
         ax.plot(0.5 * (sig[:-1] + sig[1:]), lam[:, :, 0].mean(axis=1), "o-", ms=2.5,
                 label=f"t/T = {s['t']:.4g}")
     ax.set_xlabel("position along the solid (attachment → tip)")

@@ -440,7 +440,7 @@ class FSISimulation:
                     break
             if cp is not None:
                 f["gamma_f"] = cp.vertices
-                f["sigma"] = cp.tau  # the figures' name for the curve parameter τ
+                f["tau"] = cp.tau
                 f["lambda"] = cp.edge_multipliers(x[lay.block("lf", 0)])
 
     def _write_checkpoint(self) -> None:

@@ -62,3 +62,54 @@ def test_bad_csv_row_names_its_line(tmp_path):
 def test_periodic_is_only_a_table_key(tmp_path):
     with pytest.raises(config.ConfigError, match="unknown key 'periodic'"):
         load_with(tmp_path, 'u1 = { amplitude = "0.2 m/s", time = "sin", periodic = true }')
+
+
+def write(tmp_path, text: str) -> config.Run:
+    f = tmp_path / "case.toml"
+    f.write_text(text)
+    return config.load(f)
+
+
+def test_fsi_rejects_bdf2(tmp_path):
+    """The FSI step is backward Euler (§4.5): ``scheme = "bdf2"`` is an error, not ignored."""
+    with pytest.raises(config.ConfigError, match="'bdf2' is not available for fsi runs"):
+        write(tmp_path, SLAB.replace('dt = "1e-3 s"', 'dt = "1e-3 s"\nscheme = "bdf2"'))
+
+
+STRAIGHT = SLAB[SLAB.index("[solid]"):SLAB.index("[contact]")]
+
+
+def test_old_solid_table_is_one_leaflet(tmp_path):
+    (leaflet,) = write(tmp_path, SLAB).leaflets
+    assert (leaflet.shape, leaflet.attach, leaflet.tip, leaflet.contact_parts) == \
+        ("straight", (0.1, 0.02), (0.09, 0.001), ("right",))
+
+
+def test_leaflet_tables(tmp_path):
+    """``[[solid]]`` tables: each its own shape, G and muscle; the old top-level [muscle]
+    goes only with a single [solid]."""
+    second = ('[[solid]]\nG = "2 MPa"\ncentreline = [["15 cm", "2 cm"], ["14.5 cm", "1 cm"], ["14 cm", "0.1 cm"]]\n'
+              'thickness = "0.05 cm"\n[solid.muscle]\nA = ["17 cm", "2 cm"]\nstop = "19 cm"\n')
+    run = write(tmp_path, SLAB.replace(STRAIGHT, STRAIGHT.replace("[solid]", "[[solid]]") + second))
+    a, b = run.leaflets
+    assert (a.shape, a.muscle, b.shape, b.G, b.muscle.stop) == ("straight", None, "centreline", 2e6, 0.19)
+    assert b.centreline[1] == pytest.approx((0.145, 0.01))
+    with pytest.raises(config.ConfigError, match=r"with \[\[solid\]\], give each leaflet's muscle"):
+        write(tmp_path, SLAB.replace(STRAIGHT, STRAIGHT.replace("[solid]", "[[solid]]") + second)
+              + '[muscle]\nA = ["9 cm", "1 cm"]\nstop = "11 cm"\n')
+
+
+ATTACH_TIP = ('attach = ["10 cm", "2 cm"]      # reading: 10 cm downstream of the inlet (long inlet part)\n'
+              'tip = ["9 cm", "0.1 cm"]')
+
+
+@pytest.mark.parametrize("shape, message", [
+    ("", "give the shape by exactly one of 'attach'/'tip' .straight., 'centreline' or 'mesh'$"),
+    (ATTACH_TIP + '\ncentreline = [["10 cm", "2 cm"], ["9 cm", "0.1 cm"]]', "not straight and centreline"),
+    ('centreline = [["10 cm", "2 cm"]]', "at least two points"),
+    ('centreline = [["10 cm", "2 cm"], ["10 cm", "2 cm"]]', "two consecutive points coincide"),
+])
+def test_bad_leaflet_shape(tmp_path, shape, message):
+    assert ATTACH_TIP in SLAB
+    with pytest.raises(config.ConfigError, match=message):
+        write(tmp_path, SLAB.replace(ATTACH_TIP, shape))

@@ -49,7 +49,6 @@ def _waveform(v: Any, root: Path, where: str) -> tuple[tuple[float, float], ...]
     return tuple((float(a), float(b)) for a, b in v)
 
 
-
 def _profile(v: Any, dim: str, where: str, root: Path = Path(".")) -> Profile:
     if not isinstance(v, Mapping):
         return Profile(quantity(v, dim, where))
@@ -67,12 +66,10 @@ def _profile(v: Any, dim: str, where: str, root: Path = Path(".")) -> Profile:
     return p
 
 
-
 def _sections(t: "Table") -> tuple[float, ...]:
     v = t.get("flux_x", [])
     where = f"{t.where}.flux_x"
     return tuple(quantity(x, "length", where) for x in v) if isinstance(v, list) else (quantity(v, "length", where),)
-
 
 
 def _post(t: "Table") -> Post:
@@ -90,7 +87,6 @@ def _post(t: "Table") -> Post:
     return post
 
 
-
 def _muscle(t: Table) -> Muscle:
     m = Muscle(point(t.get("A"), f"{t.where}.A"), t.q("stop", "length"),
                t.q("scaling", "pressure", None, positive=True))
@@ -98,7 +94,6 @@ def _muscle(t: Table) -> Muscle:
     if m.stop <= m.A[0]:
         raise ConfigError(f"{t.where}.stop: must lie downstream of A (x > {m.A[0]})")
     return m
-
 
 
 def _leaflet(t: Table, muscle: Table | None = None) -> Leaflet:
@@ -140,7 +135,6 @@ def _leaflet(t: Table, muscle: Table | None = None) -> Leaflet:
     return s
 
 
-
 def _leaflets(top: Table) -> tuple[Leaflet, ...]:
     """``[solid]`` (one leaflet, its muscle in ``[muscle]``) or ``[[solid]]`` (one table each)."""
     v = top.get("solid")
@@ -152,7 +146,6 @@ def _leaflets(top: Table) -> tuple[Leaflet, ...]:
             raise ConfigError(f"{top.where}.solid: no leaflet")
         return tuple(_leaflet(t) for t in tables(top, "solid"))
     return (_leaflet(top.sub("solid"), muscle),)
-
 
 
 def _cutcell(t: Table) -> CutCell:
@@ -171,13 +164,11 @@ def _cutcell(t: Table) -> CutCell:
     return c
 
 
-
 def _safe_output(path: str, where: str) -> Path:
     p = PurePosixPath(path)
     if p.is_absolute() or ".." in p.parts or not p.parts:
         raise ConfigError(f"{where}: output dir must be a relative path inside the project, got '{path}'")
     return Path(*p.parts)
-
 
 
 def _bc(v: Any, where: str, root: Path = Path(".")) -> BC:
@@ -208,7 +199,6 @@ def _bc(v: Any, where: str, root: Path = Path(".")) -> BC:
     return bc
 
 
-
 def _strip(t: Table) -> Strip:
     s = Strip(point(t.get("p0"), f"{t.where}.p0"), point(t.get("p1"), f"{t.where}.p1"),
               t.q("thickness", "length", positive=True), count(t, "n_along", 20, 1),
@@ -221,7 +211,6 @@ def _strip(t: Table) -> Strip:
     return s
 
 
-
 def _clamp(t: Table) -> Clamp:
     comps = t.get("components", [0, 1], list)
     if (not comps or len(set(comps)) != len(comps)
@@ -232,7 +221,6 @@ def _clamp(t: Table) -> Clamp:
     return c
 
 
-
 def _load(t: Table, kind: str) -> SolidLoad:
     if kind == "pressure":
         value = t.q("value", "pressure")
@@ -241,7 +229,6 @@ def _load(t: Table, kind: str) -> SolidLoad:
     ld = SolidLoad(kind, t.get("part", kind=str), value)
     t.done()
     return ld
-
 
 
 def _rigid_body(t: Table) -> HalfPlane | Circle:
@@ -270,13 +257,11 @@ def _rigid_body(t: Table) -> HalfPlane | Circle:
     return body
 
 
-
 def _solid_contact(t: Table) -> SolidContact:
     c = SolidContact(part_names(t, "parts"), _rigid_body(t.sub("body")),
                      t.q("c", "pressure", None, positive=True))
     t.done()
     return c
-
 
 
 def _solid_case(top: Table) -> SolidCase:
@@ -293,7 +278,6 @@ def _solid_case(top: Table) -> SolidCase:
     up, down = count(st, "up", 10, 1), count(st, "down", 0, 0)
     st.done()
     return SolidCase(strip, G, clamps, loads, contacts, up, down)
-
 
 
 def load(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Run:

@@ -16,10 +16,7 @@ if TYPE_CHECKING:
 
 
 SPACE_FORMS = ("uniform", "parabolic")
-
-
 TIME_FORMS = ("constant", "sin", "ramp", "table")
-
 
 
 @dataclass(frozen=True)
@@ -53,7 +50,6 @@ class Profile:
         return 1.0
 
 
-
 @dataclass(frozen=True)
 class BC:
     """A condition on one named boundary part.
@@ -71,7 +67,6 @@ class BC:
     beta: float = 1.0
 
 
-
 @dataclass(frozen=True)
 class MeshSpec:
     file: Path
@@ -79,12 +74,10 @@ class MeshSpec:
     params: Mapping[str, float] = field(default_factory=dict)
 
 
-
 @dataclass(frozen=True)
 class Fluid:
     rho: float
     eta: float
-
 
 
 @dataclass(frozen=True)
@@ -96,7 +89,6 @@ class Time:
     t_end: float = 0.0
     scheme: str = "euler"
     save_every: int = 1
-
 
 
 @dataclass(frozen=True)
@@ -119,7 +111,6 @@ class Post:
 REFERENCE_KEYS = ("c_D", "c_L", "dp", "St", "c_D_max", "c_L_max")
 
 
-
 @dataclass(frozen=True)
 class Muscle:
     """The papillary muscle of §5.2 as a rigid rod from its leaflet's tip to a point A that
@@ -129,7 +120,6 @@ class Muscle:
     A: tuple[float, float]
     stop: float
     scaling: float | None = None
-
 
 
 @dataclass(frozen=True)
@@ -174,14 +164,12 @@ class Leaflet:
         return (self.coupled,) if self.contact is None else self.contact
 
 
-
 @dataclass(frozen=True)
 class Contact:
     """Rigid contact of γ^c (the coupled side's nodes) with a straight fluid wall (§4.3)."""
 
     wall: str | None = None
     scaling: float | None = None  # complementarity c of Eq. 15's row, default G (moves no
-
 
 
 @dataclass(frozen=True)
@@ -194,12 +182,10 @@ class CutCell:
     ends: str = "vertex"  # an open γ^s end inside a triangle: "vertex" (made a mesh vertex,
 
 
-
 @dataclass(frozen=True)
 class Checkpoint:
     every: int = 100
     restart: Path | None = None
-
 
 
 @dataclass(frozen=True)
@@ -225,13 +211,8 @@ class Run:
 
 
 EXPERIMENTS = ("fluid", "fsi", "solid")
-
-
 STRIP_SIDES = ("left", "right", "centre")
-
-
 RIGID_BODIES = ("line", "half_plane", "circle")
-
 
 
 @dataclass(frozen=True)
@@ -248,14 +229,12 @@ class Strip:
     side: str = "left"
 
 
-
 @dataclass(frozen=True)
 class Clamp:
     """u_s = 0 on ``parts`` for the displacement ``components`` (0: x, 1: y) (Eq. 20)."""
 
     parts: tuple[str, ...]
     components: tuple[int, ...] = (0, 1)
-
 
 
 @dataclass(frozen=True)
@@ -271,7 +250,6 @@ class SolidLoad:
     value: float | tuple[float, float]
 
 
-
 @dataclass(frozen=True)
 class SolidContact:
     """Rigid ``body`` (a :mod:`valvepetsc.contact` surface) against the nodes of ``parts``
@@ -280,7 +258,6 @@ class SolidContact:
     parts: tuple[str, ...]
     body: HalfPlane | Circle
     c: float | None = None
-
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,6 @@ UNITS: Mapping[str, Mapping[str, float]] = MappingProxyType({
 })
 
 
-
 def quantity(value: Any, dim: str, where: str) -> float:
     """SI value of a number or ``"<number> <unit>"`` string of dimension ``dim``."""
     if isinstance(value, bool):
@@ -45,7 +44,6 @@ def quantity(value: Any, dim: str, where: str) -> float:
         known = ", ".join(u for u in table if u) or "none (a plain number)"
         raise ConfigError(f"{where}: unknown unit '{unit}' for a {dim} (use {known})")
     return x * table[unit]
-
 
 
 class Table:
@@ -91,7 +89,6 @@ class Table:
                               + (f" (known: {', '.join(sorted(self.used))})" if self.used else ""))
 
 
-
 def _kind_name(kind) -> str:
     names = {str: "a string", bool: "true/false", int: "an integer", float: "a number",
              list: "a list", dict: "a table"}
@@ -99,12 +96,10 @@ def _kind_name(kind) -> str:
     return " or ".join(names.get(k, k.__name__) for k in kinds)
 
 
-
 def point(v: Any, where: str) -> tuple[float, float]:
     if not isinstance(v, list) or len(v) != 2:
         raise ConfigError(f"{where}: expected a point [x, y]")
     return tuple(quantity(c, "length", where) for c in v)
-
 
 
 def count(t: Table, key: str, default: int, minimum: int) -> int:
@@ -114,7 +109,6 @@ def count(t: Table, key: str, default: int, minimum: int) -> int:
     return v
 
 
-
 def part_names(t: Table, key: str) -> tuple[str, ...]:
     v = t.get(key, kind=list)
     if not v or not all(isinstance(p, str) for p in v):
@@ -122,11 +116,9 @@ def part_names(t: Table, key: str) -> tuple[str, ...]:
     return tuple(v)
 
 
-
 def tables(top: Table, key: str) -> list[Table]:
     """The entries of an array of tables ``[[key]]``."""
     return [Table(v, f"{top.where}.{key}[{i}]") for i, v in enumerate(top.get(key, [], list))]
-
 
 
 def vector(v: Any, dim: str, where: str) -> tuple[float, float]:
