@@ -86,6 +86,13 @@ two-leaflets: install       ## two leaflets in series in 5.1's channel, one cycl
 curved-leaflet: install     ## a pre-curved leaflet in 5.1's channel, one cycle (issue 12)
 	$(PY) -m valvepetsc run runs/curved_leaflet.toml $(ARGS)
 
+.PHONY: bileaflet-symmetric mirror-adapt
+bileaflet-symmetric: install ## 5.1 mirrored: two leaflets closing on each other, one cycle (issue 13)
+	$(PY) -m valvepetsc run runs/bileaflet_symmetric.toml $(ARGS)
+
+mirror-adapt: install       ## the adapter on 5.1's approach and contact, mirrored (studies/mirror_adapt.py)
+	$(PY) studies/mirror_adapt.py $(ARGS)
+
 .PHONY: accuracy
 accuracy: install           ## rigid-leaflet benchmark (issue 9): position, convergence, body-fitted t -> 0 reference (ARGS="--quick")
 	$(PY) studies/accuracy.py $(ARGS)

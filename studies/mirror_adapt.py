@@ -40,7 +40,8 @@ def _approach(t_end: float, work: Path):
                   time=replace(run.time, t_end=t_end))
     geometry.build("slab", work / "slab.msh")
     sim = FSISimulation(run, verbose=False)
-    chain = sim.solid.part(sim.side).nodes
+    b = sim.bodies[0]
+    chain = np.arange(b.nodes.start, b.nodes.stop)[b.mesh.part(b.spec.coupled).nodes]
     steps = [(0.0, 0, sim.state.xs[chain].copy())]
     try_step = sim._try_step
 
