@@ -35,7 +35,7 @@ def test_mirrored_mesh_and_leaflets(history):
     for x, y in ((b["tip_x"], b["tip_y"]), (b["tip_x_1"], -b["tip_y_1"])):
         dx = np.interp(ref["t"], b["t"], x) - ref["tip_x"]
         dy = np.interp(ref["t"], b["t"], y) - ref["tip_y"]
-        # measured 1.4e-4 (top), 3.6e-4 (bottom) H_f up to t = 0.048
+        # measured 2.5e-3 (top), 2.7e-3 (bottom) H_f up to t = 0.048
         assert np.hypot(dx, dy).max() <= 0.01 * H_F
 
 
