@@ -147,3 +147,14 @@ def test_mirror_leaflets_on_the_mirrored_mesh(tmp_path, name, build, part, dy):
     check_pair(full, am, "vertex", hmax=h)
     if dy is None or dy == 0.0:  # touching: the chains meet at a shared vertex at least
         assert len(np.intersect1d(*am.gamma_f_vertices)) >= 1
+
+
+@pytest.mark.mpi
+def test_merged_pair_same_mesh_on_every_rank(comm):
+    import hashlib
+
+    am = adapt(BASE, mirror_tips(0.0), 0.2, ends="vertex")
+    parts = (am.mesh.points, am.mesh.triangles, am.mesh.midpoints, am.parent,
+             *am.gamma_f_vertices, *am.gamma_f_edges, *am.gamma_f_shared)
+    digest = hashlib.sha256(b"".join(np.ascontiguousarray(p).tobytes() for p in parts)).hexdigest()
+    assert len(set(comm.allgather(digest))) == 1
