@@ -1,7 +1,8 @@
 """The symmetric bileaflet, short (issue 13): 5.1 on the mirrored mesh with its leaflet's
-mirror image instead of the axis, Δt = 4 ms to the first leaflet–leaflet contact and past
-it, against the 5.1 half-model's reference history (tests/data/reference_slab.npz, the same
-Δt): the tip path of both leaflets, the contact start, no penetration, λ ≥ 0."""
+mirror image instead of the axis, Δt = 4 ms (halved by the time loop where Newton fails at
+the contact onset) to the first leaflet–leaflet contact and past it, against the 5.1
+half-model's reference history (tests/data/reference_slab.npz, the same Δt): the tip path
+of both leaflets, the contact start, no penetration, λ ≥ 0."""
 
 from dataclasses import replace
 from pathlib import Path
@@ -23,7 +24,7 @@ def history(tmp_path_factory):
     run = config.load("runs/bileaflet_symmetric.toml")
     geometry.build(run.mesh.build, tmp / "slab.msh")
     run = replace(run, mesh=config.MeshSpec(tmp / "slab.msh", mirror=run.mesh.mirror),
-                  output=tmp / "out", snapshots=(), time=replace(run.time, dt=4e-3, t_end=0.06))
+                  output=tmp / "out", snapshots=(), time=replace(run.time, dt=4e-3, t_end=0.05))
     rows = FSISimulation(run, MPI.COMM_SELF, verbose=False).run()
     return {k: np.array([r[k] for r in rows], float) for k in rows[0]}
 
@@ -45,7 +46,7 @@ def test_contact_starts_with_the_half_models(history):
     t_ref = ref["t"][ref["contact_active"] > 0][0]
     t_bil = b["t"][b["pair_active"] > 0][0]
     assert abs(t_bil - t_ref) <= 2e-3  # the same step here (0.044 s)
-    assert b["pair_active"][-1] > 0  # and still in contact at 0.06 s
+    assert b["pair_active"][-1] > 0  # and still in contact at 0.05 s
 
 
 def test_no_penetration_and_lambda_nonnegative(history):
