@@ -120,7 +120,7 @@ class Study:
             sim = FSISimulation(run, MPI.COMM_SELF, verbose=False)
             rows = sim.run()
             last = rows[-1]
-            cp = sim.last["coupling"]
+            cp = sim.last.step.couplings[0]
             n_seg = len(cp.chain_nodes) // 2
             length = math.dist(solid.attach, solid.tip)
             return {"h": h, "dx": dx, "dy": dy, "dp": last["dp"], "F_x": last["F_x"], "F_y": last["F_y"],

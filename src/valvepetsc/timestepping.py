@@ -188,7 +188,7 @@ class FSISimulation:
         if self.state.u is None:
             self.state.u = np.zeros((self.adapted.mesh.n_p2plus, 2))
             self.state.u_grid = np.zeros_like(self.state.u)
-        self.last: dict = {}
+        self.last: Solved | None = None  # the last step solved, for the output
 
     def _place(self, specs) -> tuple[Body, ...]:
         """The leaflets in the channel (:mod:`valvepetsc.leaflets`), checked apart."""
@@ -309,9 +309,7 @@ class FSISimulation:
                  t_adapt=t2 - t1, t_map=t3 - t2, t_assemble=res.timings["assemble"],
                  t_factor=ev1["t_factor"] - ev0["t_factor"], t_solve=ev1["t_solve"] - ev0["t_solve"],
                  t_step=perf_counter() - t0)
-        self.last = {"x": x, "layout": layout, "fluid": sy.fluid, "mesh": am.mesh, "step": sy,
-                     "coupling": sy.couplings[0] if sy.couplings else None,
-                     "contact": sy.contacts[0] if sy.contacts else None, "xs": xs, "res": res}
+        self.last = Solved(sy, am.mesh, x, xs)
         return nxt, new, q
 
     def _check_inside(self, xs: np.ndarray, t: float) -> None:
@@ -388,18 +386,18 @@ class FSISimulation:
 
     def _write_fields(self, series, t) -> None:
         L = self.last
-        pts, cells, pd, cd = io.fluid_fields(L["mesh"], L["fluid"].velocity(L["x"]), L["fluid"].pressure(L["x"]))
+        lay, x, fluid = L.step.layout, L.x, L.step.fluid
+        pts, cells, pd, cd = io.fluid_fields(L.mesh, fluid.velocity(x), fluid.pressure(x))
         series["fluid"].write(t, pts, cells, pd, cd)
-        lay, x = L["layout"], L["x"]
         us = np.concatenate([self._solid_velocity(lay, x, i) for i in range(len(self.bodies))])
         ps = x[lay.field_slice("ps")].reshape(-1, 3)
-        series["solid"].write(t, L["xs"], self._quads(), {"velocity": us}, {"pressure": ps[:, 0]})
+        series["solid"].write(t, L.xs, self._quads(), {"velocity": us}, {"pressure": ps[:, 0]})
         pts, segs, lams, taus = [], [], [], []
-        for i, cp in enumerate(L["step"].couplings):
+        for i, cp in enumerate(L.step.couplings):
             if not cp.n_edges:
                 continue
             lam = cp.edge_multipliers(x[lay.block("lf", i)])
-            p = L["mesh"].points[cp.vertices]
+            p = L.mesh.points[cp.vertices]
             nodal = np.zeros((len(p), 2))
             nodal[:-1] += 0.5 * lam[:, 0]
             nodal[1:] += 0.5 * lam[:, 1]
@@ -420,7 +418,8 @@ class FSISimulation:
         if self.comm.rank != 0:
             return
         L = self.last
-        lay, x, mesh, cp = L["layout"], L["x"], L["mesh"], L["coupling"]
+        lay, x, mesh = L.step.layout, L.x, L.mesh
+        cp = L.step.couplings[0] if L.step.couplings else None
         path = self.out / "snapshots" / f"t{t:.4f}.h5"
         path.parent.mkdir(parents=True, exist_ok=True)
         b0 = self.bodies[0]
@@ -428,15 +427,15 @@ class FSISimulation:
             f.attrs["t"] = t
             for k in ("points", "triangles", "edges", "tri_edges", "midpoints", "edge_tags"):
                 f[f"mesh/{k}"] = getattr(mesh, k)
-            f["u"] = L["fluid"].velocity(x)
-            f["p"] = L["fluid"].pressure(x)
-            f["xs"] = L["xs"]
+            f["u"] = L.step.fluid.velocity(x)
+            f["p"] = L.step.fluid.pressure(x)
+            f["xs"] = L.xs
             f["quads"] = self._quads()
             f["side"] = b0.mesh.part(b0.spec.coupled).nodes
             for i, b in enumerate(self.bodies):
                 if b.spec.muscle is not None:
                     f["A"] = [self.state.a[i], b.spec.muscle.A[1]]
-                    f["pivot"] = L["xs"][b.nodes][b.tip]
+                    f["pivot"] = L.xs[b.nodes][b.tip]
                     break
             if cp is not None:
                 f["gamma_f"] = cp.vertices
@@ -545,6 +544,16 @@ class FSISimulation:
                   f"{q['newton_its']} tip=({q['tip_x'] * 100:.3f},{q['tip_y'] * 100:.3f}) cm contact "
                   f"{q['contact_active']} dp={q['dp']:.2f} Pa tri {q['triangles']} cpl {q['coupling_edges']} "
                   f"{q['t_step']:.2f} s")
+
+
+class Solved(NamedTuple):
+    """A step as solved: its system on M*, the mesh, Newton's solution ``x`` and the solid
+    configuration xⁿ⁺¹ ``xs``."""
+
+    step: Step
+    mesh: TriMesh
+    x: np.ndarray
+    xs: np.ndarray
 
 
 class _Output(NamedTuple):

@@ -55,7 +55,7 @@ def _record_contact(sim):
 
     def step(dt, **kw):
         out = try_step(dt, **kw)  # a step that raises is not accepted: nothing recorded
-        states.append(sim.last["contact"].state(sim.last["x"]))
+        states.append(sim.last.step.contacts[0].state(sim.last.x))
         return out
 
     sim._try_step = step
@@ -219,7 +219,7 @@ def _fields(sim) -> dict:
     velocity and the grid velocity mapped to M**) and the six fields of the last Newton
     solution (§4.5: uf pf us ps lf lc)."""
     s, last = sim.state, sim.last
-    lay, x = last["layout"], last["x"]
+    lay, x = last.step.layout, last.x
     out = {"xs": s.xs, "u_mapped": s.u, "u_grid": s.u_grid}
     out.update({k: x[lay.field_slice(k)] for k in ("uf", "pf", "us", "ps", "lf", "lc")})
     return {k: np.asarray(v, dtype=np.float64).ravel() for k, v in out.items()}
