@@ -10,6 +10,7 @@ chord length, the strip's cross-sections parallel to the wall at the attachment)
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
@@ -24,6 +25,36 @@ from valvepetsc.solidmesh import SolidMesh, from_quads, strip, strip_along
 MIN_SINE = 0.2
 #: Samples per spline piece for the self-intersection check.
 SAMPLES = 64
+
+
+@dataclass(frozen=True, eq=False)
+class Body:
+    """One leaflet of a run, placed: its settings, Q2 mesh, index, where its nodes sit in the
+    run's configuration ``xs`` (the bodies' nodes one after the other), its γ^c nodes, the
+    tip (the coupled side's last node) and its muscle's rod length ℓ."""
+
+    spec: Leaflet
+    mesh: SolidMesh
+    index: int  # its block in the layout's solid fields and its curve in the adapted mesh
+    nodes: slice
+    contact_nodes: np.ndarray
+    tip: int
+    ell: float = float("nan")
+
+    @property
+    def n_us(self) -> int:
+        """Size of its ``us`` block: the nodes' velocities [and the muscle's u_A]."""
+        return 2 * self.mesh.nn + (self.spec.muscle is not None)
+
+    @property
+    def n_lc(self) -> int:
+        """Size of its ``lc`` block: one λ^c per γ^c node [and the muscle's μ, λ_A]."""
+        return len(self.contact_nodes) + 2 * (self.spec.muscle is not None)
+
+    def velocity(self, layout, x: np.ndarray) -> np.ndarray:
+        """(nn, 2) u_s of this leaflet in the global state ``x`` (its ``us`` block)."""
+        start = layout.block("us", self.index).start
+        return x[start:start + 2 * self.mesh.nn].reshape(-1, 2)
 
 
 def place(spec: Leaflet, base: TriMesh, where: str) -> SolidMesh:

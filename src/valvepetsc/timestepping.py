@@ -23,10 +23,10 @@ from petsc4py import PETSc
 import h5py
 import numpy as np
 
-from valvepetsc import io, newton, post
+from valvepetsc import io, newton, quantities
 from valvepetsc.ale import ale_map
 from valvepetsc.assembly import Assembler, Dirichlet
-from valvepetsc.config import ConfigError, Leaflet, Run
+from valvepetsc.config import ConfigError, Run
 from valvepetsc.contact import HalfPlane
 from valvepetsc.cutcell.adapt import AdaptedMesh, adapt
 from valvepetsc.cutcell.curve import Curve, CutCellError
@@ -37,26 +37,17 @@ from valvepetsc.fluid import (FluidTerm, VelocityConditions, fluid_sizes, natura
                               velocity_scale)
 from valvepetsc.fsi import Coupling, coupling_terms
 from valvepetsc.layout import Layout
-from valvepetsc.leaflets import check_apart, place
+from valvepetsc.leaflets import Body, check_apart, place
 from valvepetsc.mesh import MeshError, TriMesh
 from valvepetsc.petsc import EVENTS
 from valvepetsc.muscle import ChordTerm
 from valvepetsc.solid import ContactTerm, SolidTerm
 from valvepetsc.solid import residual_scales as solid_scales
-from valvepetsc.solidmesh import SolidMesh
 
 MAX_HALVINGS = 3
 #: PETSc options prefix of the FSI solves (``-fsi_snes_monitor``); the run file's
 #: ``[petsc]`` table is given without it.
 PREFIX = "fsi_"
-HISTORY = ("step", "t", "dt", "tip_x", "tip_y", "contact_active", "contact_force", "gap_min",
-           "dp", "F_x", "F_y", "p_tip_min", "q_in", "q_section", "q_swept", "leak", "A_x", "stop_gap", "stop_force",
-           "rod_force", "rod_error", "triangles", "coupling_edges",
-           "newton_its", "t_adapt", "t_map", "t_assemble", "t_factor", "t_solve", "t_step")
-#: The columns of each leaflet (suffixed ``_i`` for leaflet i ≥ 1).
-BODY_COLUMNS = ("tip_x", "tip_y", "contact_active", "contact_force", "gap_min", "F_x", "F_y", "p_tip_min",
-                "q_section", "q_swept", "leak", "A_x", "stop_gap", "stop_force", "rod_force", "rod_error")
-NO_MUSCLE = dict.fromkeys(("A_x", "stop_gap", "stop_force", "rod_force", "rod_error"), float("nan"))
 #: Newton defaults of the FSI runs (over valvepetsc.petsc.DEFAULTS, under the run file's
 #: [petsc] table and the command line).
 NEWTON = MappingProxyType({
@@ -84,30 +75,6 @@ def wall_body(mesh: TriMesh, name: str) -> HalfPlane:
     if (mesh.points.mean(axis=0) - p[0]) @ n < 0:
         n = -n
     return HalfPlane(tuple(p[0]), tuple(n))
-
-
-@dataclass(frozen=True, eq=False)
-class Body:
-    """One leaflet of the run, placed: its settings, Q2 mesh, where its nodes sit in the
-    run's configuration ``xs`` (the bodies' nodes one after the other), its γ^c nodes, the
-    tip (the coupled side's last node) and its muscle's rod length ℓ."""
-
-    spec: Leaflet
-    mesh: SolidMesh
-    nodes: slice
-    contact_nodes: np.ndarray
-    tip: int
-    ell: float = float("nan")
-
-    @property
-    def n_us(self) -> int:
-        """Size of its ``us`` block: the nodes' velocities [and the muscle's u_A]."""
-        return 2 * self.mesh.nn + (self.spec.muscle is not None)
-
-    @property
-    def n_lc(self) -> int:
-        """Size of its ``lc`` block: one λ^c per γ^c node [and the muscle's μ, λ_A]."""
-        return len(self.contact_nodes) + 2 * (self.spec.muscle is not None)
 
 
 @dataclass
@@ -199,7 +166,7 @@ class FSISimulation:
             cn = mesh.boundary_nodes(spec.contact_parts) if self.wall else np.zeros(0, int)
             tip = int(mesh.part(spec.coupled).nodes[-1])
             ell = float(np.linalg.norm(mesh.X[tip] - np.array(spec.muscle.A))) if spec.muscle else float("nan")
-            bodies.append(Body(spec, mesh, slice(n0, n0 + mesh.nn), cn, tip, ell))
+            bodies.append(Body(spec, mesh, len(bodies), slice(n0, n0 + mesh.nn), cn, tip, ell))
             n0 += mesh.nn
         check_apart([b.mesh for b in bodies], [f"{self.cfg.path}: {n}" for n in names])
         return tuple(bodies)
@@ -267,11 +234,6 @@ class FSISimulation:
         x0[dofs] = vals
         return Step(layout, fluid, tuple(solids), tuple(contacts), tuple(couplings), tuple(chords), assembler, x0)
 
-    def _solid_velocity(self, layout: Layout, x: np.ndarray, body: int) -> np.ndarray:
-        """(nn, 2) u_s of one body from the global state."""
-        blk = layout.block("us", body)
-        return x[blk.start:blk.start + 2 * self.bodies[body].mesh.nn].reshape(-1, 2)
-
     def _try_step(self, dt: float, predict: bool = True) -> tuple[State, AdaptedMesh, dict]:
         """One step from the current state (Newton started from the extrapolated state if
         ``predict``); raises NewtonFailure / CutCellError."""
@@ -285,7 +247,7 @@ class FSISimulation:
                            reuse=self.reuse)
         x = res.x
         us = x[layout.field_slice("us")].copy()
-        xs = st.xs + dt * np.concatenate([self._solid_velocity(layout, x, i) for i in range(len(self.bodies))])
+        xs = st.xs + dt * np.concatenate([b.velocity(layout, x) for b in self.bodies])
         a = st.a.copy()
         for ch in sy.chords:
             a[ch.body] = ch.positions(x)[1]
@@ -302,7 +264,7 @@ class FSISimulation:
         nxt = State(st.step + 1, t, xs, us, x[layout.field_slice("ps")].copy(), lc,
                     np.ascontiguousarray(mapped[:, :2]), u_grid, a, (us - st.us) / dt,
                     (lc - st.lc) / dt, np.ascontiguousarray(mapped[:, 2:]))
-        q = self._quantities(am, x, sy, st.xs, xs)
+        q = quantities.step_row(self.cfg, self.base, self.bodies, am.mesh, x, sy, st.xs, xs)
         ev1 = {k: _event_time(v) for k, v in LU_EVENTS.items()}
         q.update(step=nxt.step, t=t, dt=dt, triangles=am.mesh.nt,
                  coupling_edges=sum(c.n_edges for c in sy.couplings), newton_its=res.its,
@@ -323,58 +285,6 @@ class FSISimulation:
                                    f"through '{wall}' (node at ({x:.6g}, {y:.6g}) m), which is not its "
                                    "contact wall " + (f"('{have}')" if have else "(the run has no [contact] wall)"))
 
-    # -- derived quantities ----------------------------------------------------------------
-    def _quantities(self, am, x, sy, xs_old, xs) -> dict:
-        """The history row of one step: per leaflet (suffix ``_i`` for leaflet i ≥ 1) its
-        tip, contact, force, section flux and leakage (the section ``post.flux_x[i]``
-        downstream of it), muscle; Δp and the inflow."""
-        mesh = am.mesh
-        u, p = sy.fluid.velocity(x), sy.fluid.pressure(x)
-        lo, hi = self.base.points.min(axis=0), self.base.points.max(axis=0)
-        pr = self.cfg.probes
-        q = {"dp": float(np.subtract(*post.pressure_at(mesh, p, np.array([pr["upstream"], pr["downstream"]]))))
-             if "upstream" in pr and "downstream" in pr else float("nan"),
-             "q_in": post.flux_x(mesh, u, lo[0] + 1e-9 * (hi[0] - lo[0]), lo[1], hi[1])}
-        centre = mesh.cell_coords()[:, :3].mean(axis=1)
-        sections = self.cfg.post.flux_x
-        chords = {ch.body: ch for ch in sy.chords}
-        for i, b in enumerate(self.bodies):
-            r = {"tip_x": float(xs[b.nodes][b.tip, 0]), "tip_y": float(xs[b.nodes][b.tip, 1])}
-            if sy.contacts:
-                lam, delta, active = sy.contacts[i].state(x)
-                r.update(contact_active=int(active.sum()), contact_force=float(lam[active].sum()),
-                         gap_min=float(delta.min()))
-            else:
-                r.update(contact_active=0, contact_force=0.0, gap_min=float("nan"))
-            force = sy.couplings[i].force(x[sy.layout.block("lf", i)]) if sy.couplings \
-                else np.full(2, np.nan)
-            r["F_x"], r["F_y"] = float(force[0]), float(force[1])
-            near = np.linalg.norm(centre - xs[b.nodes][b.tip], axis=1) < 0.1 * (hi[1] - lo[1])
-            r["p_tip_min"] = float(p[near, 0].min()) if near.any() else float("nan")
-            r["q_section"] = post.flux_x(mesh, u, sections[i], lo[1], hi[1]) if i < len(sections) else float("nan")
-            r["q_swept"] = self._swept(b, self._solid_velocity(sy.layout, x, i), xs_old[b.nodes])
-            r["leak"] = r["q_section"] - r["q_swept"]
-            r.update(chords[i].state(x) if i in chords else NO_MUSCLE)
-            q.update({k if i == 0 else f"{k}_{i}": v for k, v in r.items()})
-        return q
-
-    @staticmethod
-    def _swept(body: Body, us: np.ndarray, xs: np.ndarray) -> float:
-        """∫_γs u_s·n ds with n into the solid (the volume rate the coupled side pushes), on
-        γ^s at tⁿ (``xs``): where the step's coupling ties u_f to u_s, since γ^f is cut
-        there.  On γ^s at tⁿ⁺¹ the same integral differs by O(Δt); near the 5.1 release
-        (fast rotation) by 1.7 % of the inflow while the fluid flux through γ^f matched the
-        section flux to 1e-4 (measured): an artefact of the time level, not a leak."""
-        from valvepetsc.fem import line, quadrature
-
-        part = body.mesh.part(body.spec.coupled)
-        s, w = quadrature.gauss_line(3)
-        N, dN = line.tabulate(s)
-        right = line.right_normals(line.tangents(dN, xs[part.edges]))  # outward where ccw
-        n_ds = np.where(part.ccw[:, None, None], -right, right)
-        v = np.einsum("qa,ead->eqd", N, us[part.edges])
-        return float(np.einsum("q,eqd,eqd->", w, v, n_ds))
-
     # -- output ----------------------------------------------------------------------------
     def _say(self, msg: str) -> None:
         if self.verbose and self.comm.rank == 0:
@@ -389,7 +299,7 @@ class FSISimulation:
         lay, x, fluid = L.step.layout, L.x, L.step.fluid
         pts, cells, pd, cd = io.fluid_fields(L.mesh, fluid.velocity(x), fluid.pressure(x))
         series["fluid"].write(t, pts, cells, pd, cd)
-        us = np.concatenate([self._solid_velocity(lay, x, i) for i in range(len(self.bodies))])
+        us = np.concatenate([b.velocity(lay, x) for b in self.bodies])
         ps = x[lay.field_slice("ps")].reshape(-1, 3)
         series["solid"].write(t, L.xs, self._quads(), {"velocity": us}, {"pressure": ps[:, 0]})
         pts, segs, lams, taus = [], [], [], []
@@ -486,7 +396,7 @@ class FSISimulation:
             out.history.close()
             self.reuse.close()
         if rows:
-            summ = summary(rows, perf_counter() - wall)
+            summ = quantities.summary(rows, perf_counter() - wall)
             if self.comm.rank == 0:
                 io.write_json(self.out / "summary.json", summ)
             for k, v in summ.items():
@@ -519,7 +429,7 @@ class FSISimulation:
         and starts new series); prints the run's first line."""
         cfg, rank, st = self.cfg, self.comm.rank, self.state
         resumed = st.step > 0
-        columns = HISTORY + tuple(f"{k}_{i}" for i in range(1, len(self.bodies)) for k in BODY_COLUMNS)
+        columns = quantities.columns(len(self.bodies))
         tag = f"_from{st.step}" if resumed else ""
         self._say(f"{cfg.name}: {self.base.nt} base triangles, solid {' + '.join(str(b.mesh.nc) for b in self.bodies)}"
                   f" Q2, from step {st.step + 1} (t = {st.t:.6g}) to t = {cfg.time.t_end:.6g}, "
@@ -594,40 +504,6 @@ class Boundary:
             dist = np.linalg.norm(a + t[:, None] * d - x[i], axis=1)
             out.append((int(i), self.names[int(np.argmin(dist))]))
         return out
-
-
-def summary(rows: list[dict], wall: float) -> dict:
-    """Contact times (per leaflet: suffix ``_i`` for leaflet i ≥ 1), peak Δp, element and
-    coupling counts, time split of a run."""
-    t = np.array([r["t"] for r in rows])
-    out = {"steps": len(rows), "wall_time_s": wall,
-           "triangles_min": int(min(r["triangles"] for r in rows)),
-           "triangles_max": int(max(r["triangles"] for r in rows)),
-           "coupling_min": int(min(r["coupling_edges"] for r in rows)),
-           "coupling_max": int(max(r["coupling_edges"] for r in rows)),
-           "dp_max": float(np.nanmax([r["dp"] for r in rows])),
-           "newton_its_mean": float(np.mean([r["newton_its"] for r in rows])),
-           # steps retried with a smaller Δt (the last one may be short to land on t_end)
-           "halvings": int(np.sum(np.array([r["dt"] for r in rows[:-1]]) < 0.999 * max(r["dt"] for r in rows)))}
-    for sfx in [""] + sorted(k[len("contact_active"):] for k in rows[0] if k.startswith("contact_active_")):
-        active = np.array([r["contact_active" + sfx] for r in rows]) > 0
-        if active.any():
-            out["contact_first" + sfx] = float(t[active][0])
-            out["contact_last" + sfx] = float(t[active][-1])
-            on = np.flatnonzero(np.diff(active.astype(int)) == 1) + 1
-            off = np.flatnonzero(np.diff(active.astype(int)) == -1) + 1
-            out["contact_starts" + sfx] = t[on].tolist() if len(on) else [float(t[active][0])]
-            out["contact_ends" + sfx] = t[off].tolist()
-    stopped = np.array([r["stop_force"] > 0 for r in rows])
-    if stopped.any():
-        out["stop_first"], out["stop_last"] = float(t[stopped][0]), float(t[stopped][-1])
-        out["stop_gap_min"] = float(np.nanmin([r["stop_gap"] for r in rows]))
-        out["rod_error_max"] = float(np.nanmax(np.abs([r["rod_error"] for r in rows])))
-    split = {k: float(np.sum([r[k] for r in rows])) for k in
-             ("t_adapt", "t_map", "t_assemble", "t_factor", "t_solve", "t_step")}
-    out["time_split_s"] = split
-    out["factor_solve_share"] = (split["t_factor"] + split["t_solve"]) / max(split["t_step"], 1e-300)
-    return out
 
 
 @contextmanager

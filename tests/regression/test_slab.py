@@ -133,7 +133,7 @@ def _closed(rows):
 
 def test_no_leakage_while_closed(first_contact, tmp):
     """|leak| / inflow ≤ LEAK_BOUND on every closed step of the first contact (leak =
-    section flux − volume rate swept by γ^s, ``FSISimulation._swept``); an uncoupled run
+    section flux − volume rate swept by γ^s, ``quantities.swept``); an uncoupled run
     over the first steps reads a leak of at least half the inflow (the measure sees an
     absent coupling; with the valve open)."""
     rows = first_contact
