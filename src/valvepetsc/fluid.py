@@ -101,10 +101,9 @@ class FluidTerm:
         k = len(cells)
         A = np.empty((k if jacobian else 0, NDOF, NDOF))
         b = np.empty((k, NDOF))
-        fluid_cells(np.asarray(cells, dtype=np.int64), self.nodes, self.coords, self.velocity(x),
+        fluid_cells(A, b, np.asarray(cells, dtype=np.int64), self.nodes, self.coords, self.velocity(x),
                     self.u_old, self.u_grid, self.pressure(x), self.xc, self.h, self._force, self.rho,
-                    self.eta, self.inv_dt, self.qw, self.phi, self.dphi, self.geo, self.dgeo, jacobian,
-                    A, b)
+                    self.eta, self.inv_dt, self.qw, self.phi, self.dphi, self.geo, self.dgeo, jacobian)
         return (A if jacobian else None), b
 
     def velocity(self, x: np.ndarray) -> np.ndarray:

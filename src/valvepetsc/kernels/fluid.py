@@ -8,7 +8,8 @@ Element dofs: ``[ux0, uy0, …, ux6, uy6, p0, p1, p2]`` (17).  Residual, tested 
 
 ``inv_dt = 0`` gives the steady equations.  Geometry is the (possibly curved) P2 map.
 With ``jac = False`` the kernel fills only the residual (a Newton iteration that keeps
-its factorisation needs no Jacobian).
+its factorisation needs no Jacobian).  Signature as every kernel's: the element arrays
+``A, b`` first, then the cells, the data, and ``jac`` last.
 """
 
 import numpy as np
@@ -18,8 +19,8 @@ NDOF = 17
 
 
 @njit(cache=True, fastmath={"reassoc", "contract"})
-def fluid_cells(cells, nodes, coords, u, uold, ugrid, pe, xc, h, force, rho, eta, inv_dt,
-                qw, phi, dphi, geo, dgeo, jac, A, b):
+def fluid_cells(A, b, cells, nodes, coords, u, uold, ugrid, pe, xc, h, force, rho, eta, inv_dt,
+                qw, phi, dphi, geo, dgeo, jac):
     """Fill b (k, 17) and, if ``jac``, A (k, 17, 17) of the triangles ``cells`` (k,).
 
     Per triangle of the mesh: ``nodes`` (nt, 7) P2+ nodes, ``coords`` (nt, 6, 2) geometry,
