@@ -86,7 +86,9 @@ def write_gmsh(solid, path, permute=True, quads=None):
 def test_curved_leaflet_from_its_file_is_the_same_leaflet(base, tmp_path):
     """runs/curved_leaflet.toml's leaflet given by its centre-line and as a gmsh Q2 file of
     the same nodes (shuffled): the same mesh, and 4 FSI steps with the same history to
-    1e-10 of each quantity's scale."""
+    1e-10 of each quantity's scale (measured: 6.6e-11 in F_y, the integral of λ^fsi, whose
+    saw-tooth mode only the solid holds (valvepetsc.fsi); 2.5e-12 in Δp, 6e-14 in the
+    tip; the systems differ by the numbering, so by MUMPS's round-off)."""
     run = config.load("runs/curved_leaflet.toml")
     (leaflet,) = run.leaflets
     from valvepetsc.leaflets import place
@@ -104,9 +106,14 @@ def test_curved_leaflet_from_its_file_is_the_same_leaflet(base, tmp_path):
         changes = {"shape": "mesh", "mesh": tmp_path / "leaflet.msh", "centreline": ()} if shape == "mesh" else {}
         rows[shape] = FSISimulation(fsi_run(base, "runs/curved_leaflet.toml", tmp_path / shape, 0.004, **changes),
                                     MPI.COMM_SELF, verbose=False).run()
-    for k in ("tip_x", "tip_y", "dp", "F_x", "F_y", "q_section", "q_swept", "leak", "coupling_edges", "triangles"):
+    worst = 0.0
+    for k in ("tip_x", "tip_y", "dp", "F_x", "F_y", "q_section", "q_swept", "coupling_edges", "triangles"):
         a, b = np.array([r[k] for r in rows["centreline"]]), np.array([r[k] for r in rows["mesh"]])
+        worst = max(worst, np.abs(a - b).max() / np.abs(a).max())
         assert np.abs(a - b).max() <= 1e-10 * np.abs(a).max(), k
+    a, b = (np.array([r["leak"] for r in rows[k]]) for k in rows)  # a difference: on the fluxes' scale
+    assert np.abs(a - b).max() <= 1e-10 * max(abs(r["q_in"]) for r in rows["centreline"])
+    print(f"centre-line vs gmsh file, 4 FSI steps: largest relative difference {worst:.1e}")
 
 
 def test_inverted_cells_in_a_leaflet_file(base, tmp_path):
