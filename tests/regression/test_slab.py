@@ -55,7 +55,7 @@ def _record_contact(sim):
 
     def step(dt, **kw):
         out = try_step(dt, **kw)  # a step that raises is not accepted: nothing recorded
-        states.append(sim.last["contact"].state(sim.last["x"]))
+        states.append(sim.last.step.contacts[0].state(sim.last.x))
         return out
 
     sim._try_step = step
@@ -133,7 +133,7 @@ def _closed(rows):
 
 def test_no_leakage_while_closed(first_contact, tmp):
     """|leak| / inflow ≤ LEAK_BOUND on every closed step of the first contact (leak =
-    section flux − volume rate swept by γ^s, ``FSISimulation._swept``); an uncoupled run
+    section flux − volume rate swept by γ^s, ``quantities.swept``); an uncoupled run
     over the first steps reads a leak of at least half the inflow (the measure sees an
     absent coupling; with the valve open)."""
     rows = first_contact
@@ -155,7 +155,7 @@ def _hole(lo: float, hi: float):
 
     def holed(coupling, layout, fluid_dirichlet):
         terms, disabled = coupling_terms(coupling, layout, fluid_dirichlet)
-        sigma = 0.5 * (coupling.sigma[:-1] + coupling.sigma[1:])
+        sigma = 0.5 * (coupling.tau[:-1] + coupling.tau[1:])
         edges = np.flatnonzero((sigma >= lo) & (sigma < hi))
         assert len(edges), "the hole misses γ^f"
         line = terms[0]  # the γ^f elements: dofs (uf, us, then the edge's 4 λ dofs)
@@ -219,7 +219,7 @@ def _fields(sim) -> dict:
     velocity and the grid velocity mapped to M**) and the six fields of the last Newton
     solution (§4.5: uf pf us ps lf lc)."""
     s, last = sim.state, sim.last
-    lay, x = last["layout"], last["x"]
+    lay, x = last.step.layout, last.x
     out = {"xs": s.xs, "u_mapped": s.u, "u_grid": s.u_grid}
     out.update({k: x[lay.field_slice(k)] for k in ("uf", "pf", "us", "ps", "lf", "lc")})
     return {k: np.asarray(v, dtype=np.float64).ravel() for k, v in out.items()}
