@@ -40,6 +40,7 @@ class Body:
     contact_nodes: np.ndarray
     tip: int
     ell: float = float("nan")
+    pair_lc: int = 0  # multipliers of the leaflet–leaflet contacts it is the slave of
 
     @property
     def n_us(self) -> int:
@@ -48,8 +49,9 @@ class Body:
 
     @property
     def n_lc(self) -> int:
-        """Size of its ``lc`` block: one λ^c per γ^c node [and the muscle's μ, λ_A]."""
-        return len(self.contact_nodes) + 2 * (self.spec.muscle is not None)
+        """Size of its ``lc`` block: one λ^c per γ^c node (wall), per slave node of each pair
+        it is the slave of [and the muscle's μ, λ_A]."""
+        return len(self.contact_nodes) + self.pair_lc + 2 * (self.spec.muscle is not None)
 
     def velocity(self, layout, x: np.ndarray) -> np.ndarray:
         """(nn, 2) u_s of this leaflet in the global state ``x`` (its ``us`` block)."""

@@ -22,12 +22,16 @@ HISTORY = ("step", "t", "dt", "tip_x", "tip_y", "contact_active", "contact_force
 #: The columns of each leaflet (suffixed ``_i`` for leaflet i ≥ 1).
 BODY_COLUMNS = ("tip_x", "tip_y", "contact_active", "contact_force", "gap_min", "F_x", "F_y", "p_tip_min",
                 "q_section", "q_swept", "leak", "A_x", "stop_gap", "stop_force", "rod_force", "rod_error")
+#: The columns of each leaflet–leaflet contact pair (suffixed ``_k`` for pair k ≥ 1).
+PAIR_COLUMNS = ("pair_active", "pair_force", "pair_gap_min", "pair_lambda_min")
 NO_MUSCLE = dict.fromkeys(("A_x", "stop_gap", "stop_force", "rod_force", "rod_error"), float("nan"))
 
 
-def columns(n_bodies: int) -> tuple[str, ...]:
-    """The history's columns for ``n_bodies`` leaflets."""
-    return HISTORY + tuple(f"{k}_{i}" for i in range(1, n_bodies) for k in BODY_COLUMNS)
+def columns(n_bodies: int, n_pairs: int = 0) -> tuple[str, ...]:
+    """The history's columns for ``n_bodies`` leaflets and ``n_pairs`` leaflet–leaflet
+    contacts."""
+    return HISTORY + tuple(f"{k}_{i}" for i in range(1, n_bodies) for k in BODY_COLUMNS) \
+        + tuple(c if k == 0 else f"{c}_{k}" for k in range(n_pairs) for c in PAIR_COLUMNS)
 
 
 def step_row(cfg: Run, base: TriMesh, bodies: Sequence[Body], mesh: TriMesh, x: np.ndarray, sy,
@@ -63,6 +67,13 @@ def step_row(cfg: Run, base: TriMesh, bodies: Sequence[Body], mesh: TriMesh, x: 
         r["leak"] = r["q_section"] - r["q_swept"]
         r.update(chords[i].state(x) if i in chords else NO_MUSCLE)
         q.update({k if i == 0 else f"{k}_{i}": v for k, v in r.items()})
+    for k, pt in enumerate(sy.pairs):  # leaflet–leaflet contacts: active slave nodes, λ, gap
+        lam, delta, active = pt.state(x)
+        seen = np.isfinite(delta)
+        r = {"pair_active": int(active.sum()), "pair_force": float(lam[active].sum()),
+             "pair_gap_min": float(delta[seen].min()) if seen.any() else float("nan"),
+             "pair_lambda_min": float(lam[active].min()) if active.any() else float("nan")}
+        q.update({c if k == 0 else f"{c}_{k}": v for c, v in r.items()})
     return q
 
 def swept(body: Body, us: np.ndarray, xs: np.ndarray) -> float:

@@ -11,7 +11,7 @@ in the checkpoint.
 from __future__ import annotations
 
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from time import perf_counter
 from types import MappingProxyType
@@ -41,6 +41,7 @@ from valvepetsc.leaflets import Body, check_apart, place
 from valvepetsc.mesh import MeshError, TriMesh
 from valvepetsc.petsc import EVENTS
 from valvepetsc.muscle import ChordTerm
+from valvepetsc.contact_pair import PairContactTerm, ccw_chain
 from valvepetsc.solid import ContactTerm, SolidTerm
 from valvepetsc.solid import residual_scales as solid_scales
 
@@ -111,6 +112,18 @@ class Step(NamedTuple):
     chords: tuple  # the muscles, each with its leaflet's index ``body``
     assembler: Assembler
     x0: np.ndarray
+    pairs: tuple = ()  # the leaflet–leaflet contacts (PairContactTerm)
+
+
+class Pair(NamedTuple):
+    """A leaflet–leaflet contact: slave and master leaflets, their γ^c chains and where the
+    slave's multipliers start in its ``lc`` block."""
+
+    slave: int
+    master: int
+    slave_chain: np.ndarray
+    master_chain: np.ndarray
+    first: int
 
 
 class FSISimulation:
@@ -131,7 +144,7 @@ class FSISimulation:
                 self.base.tag(bc.boundary)
         except MeshError as e:
             raise ConfigError(f"{run.path}: {e}") from None
-        self.bodies = self._place(run.leaflets)
+        self.bodies, self.pairs = self._contact_pairs(self._place(run.leaflets), run.contact.pairs)
         self.smoothing = SmoothingOptions(layers=run.cutcell.smoothing_layers)
         self.boundary = Boundary(self.base)
         self.out = Path(run.output)
@@ -156,6 +169,18 @@ class FSISimulation:
             self.state.u = np.zeros((self.adapted.mesh.n_p2plus, 2))
             self.state.u_grid = np.zeros_like(self.state.u)
         self.last: Solved | None = None  # the last step solved, for the output
+
+    @staticmethod
+    def _contact_pairs(bodies, pairs) -> tuple[tuple[Body, ...], tuple[Pair, ...]]:
+        """The leaflet–leaflet contacts: each slave's γ^c chain against its master's, the
+        slave's multipliers after its wall contact's in its ``lc`` block."""
+        bodies, out = list(bodies), []
+        for s, m in pairs:
+            bs, bm = bodies[s], bodies[m]
+            sc, mc = ccw_chain(bs.mesh, bs.spec.contact_parts), ccw_chain(bm.mesh, bm.spec.contact_parts)
+            out.append(Pair(s, m, sc, mc, len(bs.contact_nodes) + bs.pair_lc))
+            bodies[s] = replace(bs, pair_lc=bs.pair_lc + len(sc))
+        return tuple(bodies), tuple(out)
 
     def _place(self, specs) -> tuple[Body, ...]:
         """The leaflets in the channel (:mod:`valvepetsc.leaflets`), checked apart."""
@@ -212,7 +237,11 @@ class FSISimulation:
         chords = [ChordTerm(layout, b.tip, st.xs[b.nodes], st.a[i], b.spec.muscle.A[1], b.ell, b.spec.muscle.stop,
                             b.spec.muscle.scaling or b.spec.G, dt, body=i)
                   for i, b in enumerate(B) if b.spec.muscle is not None]
-        terms = [fluid, *naturals, *solids, *contacts, *chords]
+        pairs = [PairContactTerm(p.slave_chain, p.master_chain, layout,
+                                 (st.xs[B[p.slave].nodes], st.xs[B[p.master].nodes]),
+                                 cfg.contact.scaling or B[p.slave].spec.G, dt, p.first,
+                                 gap=cfg.contact.gap, bodies=(p.slave, p.master)) for p in self.pairs]
+        terms = [fluid, *naturals, *solids, *contacts, *pairs, *chords]
         disabled = [np.zeros(0, np.int64)]
         for c in couplings:
             cterms, off = coupling_terms(c, layout, vbc.dofs)
@@ -232,7 +261,8 @@ class FSISimulation:
         x0[layout.field_slice("ps")] = st.ps
         x0[layout.field_slice("lc")] = _extrapolate(st.lc, st.dlc if predict else None, dt)
         x0[dofs] = vals
-        return Step(layout, fluid, tuple(solids), tuple(contacts), tuple(couplings), tuple(chords), assembler, x0)
+        return Step(layout, fluid, tuple(solids), tuple(contacts), tuple(couplings), tuple(chords), assembler, x0,
+                    tuple(pairs))
 
     def _try_step(self, dt: float, predict: bool = True) -> tuple[State, AdaptedMesh, dict]:
         """One step from the current state (Newton started from the extrapolated state if
@@ -429,7 +459,7 @@ class FSISimulation:
         and starts new series); prints the run's first line."""
         cfg, rank, st = self.cfg, self.comm.rank, self.state
         resumed = st.step > 0
-        columns = quantities.columns(len(self.bodies))
+        columns = quantities.columns(len(self.bodies), len(self.pairs))
         tag = f"_from{st.step}" if resumed else ""
         self._say(f"{cfg.name}: {self.base.nt} base triangles, solid {' + '.join(str(b.mesh.nc) for b in self.bodies)}"
                   f" Q2, from step {st.step + 1} (t = {st.t:.6g}) to t = {cfg.time.t_end:.6g}, "
