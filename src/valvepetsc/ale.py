@@ -234,6 +234,14 @@ def ale_map(
         copy_new = new.mesh.cell_nodes()[tn[same]].ravel()
         copy_old = cn_old[to[same]].ravel()
         todo[copy_new] = False
+    # A node of M** at an unmoved node of B is that node of M*: it keeps its value and has
+    # no grid velocity.  (Located in B, it would give the same up to round-off where B is
+    # a valid mesh; where B folds near a contact wall, a folded cell may cover it deeper
+    # than its own and give it a spurious grid velocity, measured 1.2 m/s on the axis in
+    # 5.2, which stalled the next Newton solve.)
+    still = _unmoved_nodes(np.concatenate([P_aux, mid_aux]),
+                           np.concatenate([mo.points, mo.midpoints]), x_new)
+    todo[still[0]] = False
     rest = np.flatnonzero(todo)
     loc = Locator(aux_coords, active)
     cell, xi, found = loc.locate(x_new[rest], tol=1e-10, prefer=unchanged)
@@ -246,4 +254,19 @@ def ale_map(
     u_new[copy_new] = u_old[copy_old]
     u_new[rest] = u_r
     u_grid[rest] = g_r
+    u_new[still[0]] = u_old[still[1]]
     return u_new, u_grid
+
+
+def _unmoved_nodes(b_nodes: np.ndarray, a_nodes: np.ndarray, x_new: np.ndarray):
+    """(nodes of M**, nodes of M*) pairs where a node of M** lies exactly on a geometry
+    node of B that did not move (``b_nodes`` equal to ``a_nodes``, rows of M*'s node
+    numbering)."""
+    still = np.flatnonzero(np.all(b_nodes == a_nodes, axis=1))
+    key = a_nodes[still, 0] + 1j * a_nodes[still, 1]
+    order = np.argsort(key)
+    key, still = key[order], still[order]
+    q = x_new[:, 0] + 1j * x_new[:, 1]
+    i = np.minimum(np.searchsorted(key, q), max(len(key) - 1, 0))
+    hit = np.flatnonzero(key[i] == q) if len(key) else np.zeros(0, np.int64)
+    return hit, still[i[hit]]
