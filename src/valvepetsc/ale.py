@@ -13,7 +13,8 @@ gives the position X_A the node came from.  The grid velocity is
 the velocity of the node moving from X_A at t^n to x_C at t^{n+1}; the momentum equation
 then convects with ``u − u_grid`` (Eq. 19), which vanishes for a mesh that moves with the
 fluid.  Nodes found in a cell of B that coincides with A (none of its nodes moved) get
-``X_A = x_C`` and so a grid velocity of exactly zero.
+``X_A = x_C`` and so a grid velocity of exactly zero; so do nodes of C that lie on a node
+of B that did not move (where B folds near a contact wall, a folded cell may cover them).
 
 Cells of B whose area dropped to (almost) zero or below are skipped (the paper allows
 them near walls in contact); a node in no cell takes the nearest candidate with clamped
@@ -261,7 +262,7 @@ def ale_map(
 def _unmoved_nodes(b_nodes: np.ndarray, a_nodes: np.ndarray, x_new: np.ndarray):
     """(nodes of M**, nodes of M*) pairs where a node of M** lies exactly on a geometry
     node of B that did not move (``b_nodes`` equal to ``a_nodes``, rows of M*'s node
-    numbering)."""
+    numbering; §4.6)."""
     still = np.flatnonzero(np.all(b_nodes == a_nodes, axis=1))
     key = a_nodes[still, 0] + 1j * a_nodes[still, 1]
     order = np.argsort(key)
