@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from valvepetsc.cutcell import Curve, CutCellError, SmoothingOptions, adapt
@@ -195,8 +195,15 @@ def test_open_curves_invariants(curve, eps_hat):
         assert fe.triangle >= 0 and np.linalg.norm(t.mean(0) - fe.point) < 2 * H
 
 
+# a curve shorter than its cell, crossing no edge: the vertex that followed its start
+# moved on to its end, which left the start free
+SHORT = (0.75, 0.75), 0.0547, 0.6875
+
+
 @FAST
 @given(open_curves, st.floats(0.05, 0.49))
+@example(open_curve(SHORT[0], np.add(SHORT[0], SHORT[1] * np.array([np.cos(SHORT[2]), np.sin(SHORT[2])])),
+                    0.0, 1, 3), 0.25)
 def test_open_curve_ends_become_vertices(curve, eps_hat):
     """ends="vertex": both ends of a curve inside the fluid are γ^f vertices (no free end),
     with and without smoothing."""

@@ -751,7 +751,8 @@ def _ends_as_vertices(X, tri, parent, chains, curves, on_curve):
     """Each open curve's ends not reached by its chain become chain vertices
     (:func:`valvepetsc.cutcell.ends.insert_end`).  A chain end shared with another curve
     does not move; within ``MERGE_TOL`` of the curve end it stands for it (two tips
-    meeting).  Returns the new positions, triangles, parents and chains."""
+    meeting).  Nor does a chain's only vertex (a curve shorter than its cell: the vertex
+    that followed one end, which moved onto the other, would leave the first free).  Returns the new positions, triangles, parents and chains."""
     chains = list(chains)
     on = np.asarray(on_curve, dtype=bool)
     shared = np.bincount(np.concatenate([ch.ids for ch in chains]), minlength=len(X)) > 1
@@ -776,7 +777,9 @@ def _ends_as_vertices(X, tri, parent, chains, curves, on_curve):
                 lk, ls = lk.copy(), ls.copy()
                 lk[end], ls[end] = ke, se
                 continue
-            got = insert_end(X, tri, parent, on, v, xe, hold=shared)
+            hold = shared.copy()
+            hold[v] |= len(ids) == 1  # the chain's only vertex stands for the other end
+            got = insert_end(X, tri, parent, on, v, xe, hold=hold)
             if got is None:
                 continue
             X, tri, parent, w, _ = got
