@@ -8,7 +8,8 @@ each of its "elements" (−1 for an unused slot) — and
 ``cells`` at the full global state ``x``.  Residual convention: F(x) = 0 with A = dF/dx.
 Fluid, solid, FSI coupling and contact are separate terms; the :class:`Assembler` adds
 them and replaces Dirichlet rows by ``x_i − g_i``.  Each rank computes only the elements
-touching its own rows, so no communication is needed beyond having ``x`` everywhere.
+touching its own rows (numbered by rank, :mod:`valvepetsc.numbering`: its cells and the
+ring around them), so no communication is needed beyond having ``x`` everywhere.
 
 Two optional attributes of a term:
 
@@ -29,6 +30,8 @@ from typing import Protocol, Sequence
 
 import numpy as np
 from numba import njit
+
+from valvepetsc.numbering import number
 
 
 # what an evaluation of the residual alone (or of the matrix alone) passes to scatter
@@ -383,25 +386,19 @@ def _same(a: tuple, b: tuple) -> bool:
         for u, v in zip(a, b))
 
 
-def split_rows(n: int, rank: int, size: int) -> tuple[int, int]:
-    """PETSc's default contiguous ownership ``[r0, r1)`` of ``n`` rows on ``rank``."""
-    counts = [n // size + (r < n % size) for r in range(size)]
-    r0 = sum(counts[:rank])
-    return r0, r0 + counts[rank]
-
-
 @dataclass(frozen=True, eq=False)
 class System:
     """The numbering and sparsity of the linear systems Newton factorises.
 
     Unknowns are the layout's, less the condensed dofs (none without condensation):
     ``keep`` (n,) the layout index of each system unknown, ``index`` (layout size,) the
-    system index of each layout dof (−1 if condensed); rows ``[r0, r1)`` of the system
-    are owned here (PETSc's contiguous split).  ``pattern`` is the CSR pattern in this
-    numbering; ``frows`` (per term, for the pattern's cells) the owned layout rows of
-    each dof, for the residual.  Condensed elements: ``term`` (index), ``which``
+    system index of each layout dof (−1 if condensed), in the order of the assembler's
+    :class:`~valvepetsc.numbering.Numbering`: rows ``[r0, r1)`` of the system, this
+    rank's, are the kept dofs of its rows.  ``pattern`` is the CSR pattern in this
+    numbering; ``frows`` (per term, for the pattern's cells) the owned rows of the
+    numbering of each dof, for the residual.  Condensed elements: ``term`` (index), ``which``
     (positions in that term's pattern cells), ``cdofs`` (k, nd) their layout dofs,
-    ``crows`` / ``cfrows`` their owned system / layout rows.  ``structure`` is what it was
+    ``crows`` / ``cfrows`` their owned system / numbering rows.  ``structure`` is what it was
     built from (:meth:`Assembler.structure`).
     """
 
@@ -441,26 +438,41 @@ class Jacobian:
 
 
 class Assembler:
-    """Residual and Jacobian of a sum of terms; patterns built once per mesh."""
+    """Residual and Jacobian of a sum of terms; patterns built once per mesh.
 
-    def __init__(self, layout, terms: Sequence[Term], dirichlet: Dirichlet | None = None):
+    ``ranks``: the rank of each element of the leading terms (the fluid cells', from the
+    base mesh's :func:`~valvepetsc.numbering.partition`); the rows are numbered by rank
+    from them (:func:`~valvepetsc.numbering.number`, ``numbering``) and each rank
+    computes the elements that touch its rows.  Without ``ranks`` the rows are split in
+    contiguous blocks of the layout.  Collective.
+    """
+
+    def __init__(self, layout, terms: Sequence[Term], dirichlet: Dirichlet | None = None,
+                 ranks: Sequence[np.ndarray] = ()):
         self.layout = layout
         self.terms = list(terms)
         self.dirichlet = dirichlet or Dirichlet.empty()
         d = np.asarray(self.dirichlet.dofs, dtype=np.int64)
         if len(np.unique(d)) != len(d):
             raise ValueError("a dof is constrained twice by Dirichlet conditions")
-        r0, r1 = layout.r0, layout.r1
-        self._own_bc = np.flatnonzero((d >= r0) & (d < r1))
         self._dofs = [np.asarray(t.dofs, dtype=np.int64) for t in self.terms]
-        self._rcells = [owned_cells(dofs, r0, r1) for dofs in self._dofs]
-        self._rrows = [local_rows(dofs[c], r0, r1) for dofs, c in zip(self._dofs, self._rcells)]
+        self._ranks = tuple(np.asarray(r, dtype=np.int64) for r in ranks)
+        comm = layout.comm
+        self.numbering = num = number(layout.size, self._dofs, self._ranks, comm.rank, comm.size)
+        self._own_bc = np.flatnonzero(num.mine(d))
+        self._rcells = [np.flatnonzero(num.mine(dofs).any(axis=1)) for dofs in self._dofs]
+        self._rrows = [num.rows(dofs[c]) for dofs, c in zip(self._dofs, self._rcells)]
         self._systems: dict[bool, System] = {}
+
+    @property
+    def n_cells(self) -> list[int]:
+        """The elements of each term this rank computes."""
+        return [len(c) for c in self._rcells]
 
     # -- residual ------------------------------------------------------------------------
     def raw(self, x: np.ndarray) -> np.ndarray:
         """Owned residual of the terms alone (no Dirichlet rows)."""
-        F = np.zeros(self.layout.n_owned)
+        F = np.zeros(self.numbering.n_owned)
         for term, cells, rows in zip(self.terms, self._rcells, self._rrows):
             if len(cells):
                 _, b = term.element_arrays(x, cells, jacobian=False)
@@ -468,8 +480,8 @@ class Assembler:
         return F
 
     def _dirichlet_rows(self, F: np.ndarray, x: np.ndarray) -> None:
-        lay, d, own = self.layout, self.dirichlet, self._own_bc
-        F[d.dofs[own] - lay.r0] = x[d.dofs[own]] - d.values[own]
+        d, own = self.dirichlet, self._own_bc
+        F[self.numbering.rows(d.dofs[own])] = x[d.dofs[own]] - d.values[own]
 
     def residual(self, x: np.ndarray) -> np.ndarray:
         """Owned residual F(x), Dirichlet rows ``x_i − g_i``."""
@@ -480,9 +492,9 @@ class Assembler:
     # -- Jacobian ------------------------------------------------------------------------
     def structure(self, condense: bool) -> tuple:
         """What the Newton matrix's numbering and pattern depend on: the layout, the
-        terms' dofs, the Dirichlet dofs and the condensation."""
+        terms' dofs and element ranks, the Dirichlet dofs and the condensation."""
         return (bool(condense), self.layout.size, self.layout.comm.size,
-                np.asarray(self.dirichlet.dofs), *self._dofs)
+                np.asarray(self.dirichlet.dofs), *self._ranks, *self._dofs)
 
     def system(self, condense: bool = True, like: System | None = None) -> System:
         """The numbering and pattern of the Newton matrix, with or without static
@@ -513,19 +525,21 @@ class Assembler:
         return -1, np.zeros(0, np.int64), np.zeros(0, np.int64)
 
     def _build_system(self, condense: bool) -> System:
-        lay = self.layout
+        lay, num = self.layout, self.numbering
         n = lay.size
         ti, local, elems = self._condensable() if condense else (-1, np.zeros(0, np.int64), np.zeros(0, np.int64))
         index = np.zeros(n, dtype=np.int64)
         if len(elems):
             index[self._dofs[ti][elems][:, local].ravel()] = -1
-        keep = np.flatnonzero(index == 0)
+        kept = index[num.order] == 0  # in row order, so each rank's system rows stay its own
+        keep = num.order[kept]
         index[keep] = np.arange(len(keep))
-        q0, q1 = split_rows(len(keep), lay.comm.rank, lay.comm.size)
+        q0 = int(kept[:num.r0].sum())
+        q1 = q0 + int(kept[num.r0:num.r1].sum())
         sdofs = [np.where(dofs >= 0, index[np.maximum(dofs, 0)], -1) for dofs in self._dofs]
-        cells = [np.union1d(owned_cells(s, q0, q1), c) for s, c in zip(sdofs, self._rcells)]
+        cells = self._rcells
         pattern = build_pattern(len(keep), q0, q1, sdofs, cells)
-        frows = tuple(local_rows(dofs[c], lay.r0, lay.r1) for dofs, c in zip(self._dofs, cells))
+        frows = tuple(num.rows(dofs[c]) for dofs, c in zip(self._dofs, cells))
         if ti >= 0:
             which = np.flatnonzero(np.isin(cells[ti], elems))
             cdofs = np.ascontiguousarray(self._dofs[ti][cells[ti][which]])
@@ -541,7 +555,7 @@ class Assembler:
     def evaluate(self, x: np.ndarray, system: System) -> tuple[np.ndarray, Jacobian]:
         """Owned residual F(x) and the (condensed) Jacobian at the full state ``x``."""
         p = system.pattern
-        F = np.zeros(self.layout.n_owned)
+        F = np.zeros(self.numbering.n_owned)
         data = np.zeros(len(p.indices))
         nl, nd = len(system.local), system.cdofs.shape[1]
         k = len(system.which)

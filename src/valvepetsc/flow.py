@@ -20,6 +20,7 @@ from valvepetsc.fluid import (FluidTerm, VelocityConditions, fluid_sizes, natura
                               velocity_dofs, velocity_scale)
 from valvepetsc.layout import Layout
 from valvepetsc.mesh import MeshError, TriMesh, read_msh
+from valvepetsc.numbering import cell_ranks
 
 
 def load_mesh(run: Run, comm: MPI.Comm) -> TriMesh:
@@ -72,7 +73,8 @@ class FlowSimulation:
         self.fluid = FluidTerm(self.mesh, self.layout, run.fluid.rho, run.fluid.eta, dt)
         self.naturals = naturals
         self.dirichlet = Dirichlet(self.bcs.dofs, self.bcs.values(0.0))
-        self.assembler = Assembler(self.layout, [self.fluid, *naturals], self.dirichlet)
+        self.assembler = Assembler(self.layout, [self.fluid, *naturals], self.dirichlet,
+                                   ranks=[cell_ranks(self.mesh, comm.size)])
         self.scales = residual_scales(self.mesh, run.fluid.rho, run.fluid.eta,
                                       velocity_scale(run.bcs, run.fluid.rho))  # Newton's stopping test
         self.assembler.system()  # the pattern, once per mesh, at set-up
@@ -92,8 +94,8 @@ class FlowSimulation:
         p = self.cfg.post
         if p.forces:
             F = self.assembler.raw(x)
-            r0, r1 = self.layout.r0, self.layout.r1
-            loc = lambda d: float(np.sum(F[d[(d >= r0) & (d < r1)] - r0]))  # noqa: E731
+            rows = self.assembler.numbering.rows
+            loc = lambda d: float(np.sum(F[rows(d)[rows(d) >= 0]]))  # noqa: E731
             fd = self.comm.allreduce(loc(self._drag))
             fl = self.comm.allreduce(loc(self._lift))
             scale = 2.0 / (self.cfg.fluid.rho * p.U_mean ** 2 * p.D)

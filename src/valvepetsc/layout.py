@@ -1,8 +1,8 @@
 """Global numbering of the six unknown fields of §4.5 and their PETSc index sets.
 
 The global vector is field-contiguous in the order ``uf pf us ps lf lc``; a field's
-local index ``i`` is global ``offset[name] + i``.  Rows are owned in contiguous blocks
-(PETSc's default split), so a rank's ownership range cuts across fields.
+local index ``i`` is global ``offset[name] + i``.  Which rank owns which rows is the
+assembler's :class:`~valvepetsc.numbering.Numbering`, a permutation of this index.
 """
 
 from __future__ import annotations
@@ -33,36 +33,19 @@ class Layout:
             n += self.sizes[f]
         self.offset = MappingProxyType(off)
         self.size = n
-        rank, nranks = comm.rank, comm.size
-        counts = [n // nranks + (r < n % nranks) for r in range(nranks)]
-        self.r0 = sum(counts[:rank])
-        self.r1 = self.r0 + counts[rank]
-
-    @property
-    def n_owned(self) -> int:
-        return self.r1 - self.r0
 
     def field_slice(self, name: str) -> slice:
         """Global index range of a field."""
         return slice(self.offset[name], self.offset[name] + self.sizes[name])
 
-    def field_is(self, name: str, system=None) -> PETSc.IS:
-        """Index set of the owned rows of field ``name`` (for fieldsplit and diagnostics).
-
-        ``system`` (an :class:`~valvepetsc.assembly.System`: ``keep`` the sorted layout
-        index of each of its unknowns, rows ``[r0, r1)`` owned) numbers the rows of a
-        system that lacks some dofs (static condensation); default: the layout's own.
-        """
-        s = self.field_slice(name)
-        if system is None:
-            start, stop, r0, r1 = s.start, s.stop, self.r0, self.r1
-        else:
-            start, stop = np.searchsorted(system.keep, [s.start, s.stop])
-            r0, r1 = system.r0, system.r1
-        lo, hi = max(start, r0), min(stop, r1)
-        idx = np.arange(lo, max(lo, hi), dtype=PETSc.IntType)
+    def field_is(self, name: str, system) -> PETSc.IS:
+        """Index set of the owned rows of field ``name`` (for fieldsplit and diagnostics)
+        in ``system``, an :class:`~valvepetsc.assembly.System` (``index`` the row of every
+        layout dof, −1 if condensed; rows ``[r0, r1)`` owned)."""
+        idx = system.index[self.field_slice(name)]
+        idx = np.sort(idx[(idx >= system.r0) & (idx < system.r1)]).astype(PETSc.IntType)
         return PETSc.IS().createGeneral(idx, comm=self.comm)
 
-    def set_fieldsplit(self, pc: PETSc.PC, system=None) -> None:
+    def set_fieldsplit(self, pc: PETSc.PC, system) -> None:
         """Name the non-empty fields on ``pc`` so ``-pc_type fieldsplit`` can use them."""
         pc.setFieldSplitIS(*[(f, self.field_is(f, system)) for f in FIELDS if self.sizes[f]])

@@ -70,23 +70,24 @@ class NewtonResult:
 class _FieldTest:
     """The per-field stopping test (module docstring) and the contraction it observes."""
 
-    def __init__(self, layout, scales: Mapping[str, float], opts: PETSc.Options, prefix: str):
+    def __init__(self, layout, numbering, scales: Mapping[str, float], opts: PETSc.Options, prefix: str):
         self.comm = layout.comm
-        self.ranges, self.scale, self.names = [], [], []
+        self.scale, self.names = [], []
+        field = np.empty(layout.size, dtype=np.int64)  # the field (of ``names``) of each dof
         for f in FIELDS:
             s = layout.field_slice(f)
             if s.stop > s.start:
+                field[s] = len(self.names)
                 self.names.append(f)
-                lo, hi = max(s.start, layout.r0), min(s.stop, layout.r1)
-                self.ranges.append((lo - layout.r0, max(lo, hi) - layout.r0))
                 self.scale.append(opts.getReal(f"{prefix}newton_scale_{f}", float(scales.get(f, 1.0))))
+        self.field = field[numbering.owned]  # of each owned row
         self.scale = np.array(self.scale)
         self.divtol = opts.getReal(prefix + "snes_divergence_tolerance", 1e4)  # PETSc's default
         self.norms: list[np.ndarray] = []
         self.converged = np.zeros(len(self.scale), dtype=bool)
 
     def field_norms(self, F: np.ndarray) -> np.ndarray:
-        local = np.array([np.dot(F[a:b], F[a:b]) for a, b in self.ranges])
+        local = np.bincount(self.field, F * F, minlength=len(self.names))
         return np.sqrt(self.comm.allreduce(local))
 
     def __call__(self, snes, its, norms):
@@ -132,7 +133,7 @@ class _Context:
                  sigma: float):
         self.assembler, self.system = assembler, system
         self.set_jacobian = set_jacobian
-        self.gather = vp.Gather(X)
+        self.gather = vp.Gather(X, assembler.numbering.perm)
         self.test, self.theta, self.sigma = test, theta, sigma
         self.state = [assembler.layout.field_slice(f) for f in STATE_FIELDS]
         self.x_cached = self.jac = None
@@ -210,12 +211,12 @@ class Reuse:
         self.system = None
         self.solver = None
 
-    def solver_for(self, system, layout, prefix: str):
+    def solver_for(self, system, layout, numbering, prefix: str):
         """The :class:`~valvepetsc.petsc.CondensedSolver` of ``system``: the kept one, or a
         new one that replaces it."""
         if self.system is not system:
             self.close()
-            self.system, self.solver = system, vp.CondensedSolver(system, layout, prefix)
+            self.system, self.solver = system, vp.CondensedSolver(system, layout, numbering, prefix)
         return self.solver
 
     def close(self) -> None:
@@ -235,22 +236,22 @@ def solve(assembler, x0: np.ndarray, options: Mapping[str, object] | None = None
     the residual scales s_f of the fields (module docstring); ``reuse`` keeps the
     condensed system and its factorisation for the next solve (:class:`Reuse`).
     """
-    layout = assembler.layout
+    layout, numbering = assembler.layout, assembler.numbering
     comm = layout.comm
-    X = vp.create_vector(layout)
+    X = vp.create_vector(numbering, comm)
     F = X.duplicate()
-    X.setArray(x0[layout.r0:layout.r1])
+    X.setArray(x0[numbering.owned])
     with vp.options(prefix, vp.DEFAULTS, options or {}) as opts:
         condense = opts.getBool(prefix + "newton_condense", True)
         system = assembler.system(condense, like=reuse.system if reuse is not None else None)
         theta = opts.getReal(prefix + "newton_reuse_contraction", 0.0)
         sigma = opts.getReal(prefix + "newton_reuse_step", 0.1)
-        test = _FieldTest(layout, scales or {}, opts, prefix)
+        test = _FieldTest(layout, numbering, scales or {}, opts, prefix)
         snes = PETSc.SNES().create(comm=comm)
         snes.setOptionsPrefix(prefix)
         ksp = snes.getKSP()
         if system.n_condensed:
-            solver = (reuse or Reuse()).solver_for(system, layout, prefix)
+            solver = (reuse or Reuse()).solver_for(system, layout, numbering, prefix)
             J, set_jacobian = solver.op, solver.set
             ksp.setOptionsPrefix(prefix + "full_")
             ksp.setType(PETSc.KSP.Type.PREONLY)
@@ -270,7 +271,7 @@ def solve(assembler, x0: np.ndarray, options: Mapping[str, object] | None = None
         if not opts.hasName(prefix + "snes_convergence_test"):
             snes.setConvergenceTest(ctx.converged)
         if not system.n_condensed:
-            layout.set_fieldsplit(ksp.getPC())
+            layout.set_fieldsplit(ksp.getPC(), system)
         t0 = perf_counter()
         snes.solve(None, X)
         t_solve = perf_counter() - t0

@@ -125,14 +125,14 @@ class CondensedSolver:
     Schur complement S.
     """
 
-    def __init__(self, system, layout, prefix: str):
+    def __init__(self, system, layout, numbering, prefix: str):
         from valvepetsc import assembly
 
         self._asm = assembly
         comm = layout.comm
-        self.system, self.layout = system, layout
+        self.system, self.layout, self.numbering = system, layout, numbering
         self.matrix = CSRMatrix(system.pattern, comm)
-        n, nloc = layout.size, layout.n_owned
+        n, nloc = layout.size, numbering.n_owned
         self.op = PETSc.Mat().createPython(((nloc, n), (nloc, n)), context=_Operator(), comm=comm)
         self.op.setUp()
         self.ksp = PETSc.KSP().create(comm=comm)
@@ -158,7 +158,7 @@ class CondensedSolver:
     def apply(self, pc, r, y) -> None:
         s, f = self.system, self._factors
         if self._gather_r is None:
-            self._gather_r = Gather(r)
+            self._gather_r = Gather(r, self.numbering.perm)
         rf = self._gather_r(r)
         rhs = rf[s.keep[s.r0:s.r1]]
         self._asm.condensed_rhs(rf, s.cdofs, s.local, f.Minv, f.Aol, s.crows, rhs)
@@ -166,7 +166,7 @@ class CondensedSolver:
         self.ksp.solve(self.rhs, self.sol)
         yf = np.zeros(self.layout.size)
         yf[s.keep] = self._gather_y(self.sol)
-        out = yf[self.layout.r0:self.layout.r1]
+        out = yf[self.numbering.owned]
         self._asm.recover_local(rf, yf, s.cdofs, s.local, f.Minv, f.Alo, s.cfrows, out)
         y.setArray(out)
 
@@ -186,22 +186,25 @@ class _Operator:
     """MATPYTHON context of :class:`CondensedSolver`'s operator: a handle without entries."""
 
 
-def create_vector(layout) -> PETSc.Vec:
-    """Distributed vector with the layout's ownership.  Collective."""
-    v = PETSc.Vec().createMPI((layout.n_owned, layout.size), comm=layout.comm)
-    return v
+def create_vector(numbering, comm) -> PETSc.Vec:
+    """Distributed vector with the rows of a :class:`~valvepetsc.numbering.Numbering`.
+    Collective."""
+    return PETSc.Vec().createMPI((numbering.n_owned, len(numbering.perm)), comm=comm)
 
 
 class Gather:
-    """Copy a distributed vector to a full numpy array on every rank.  Collective."""
+    """Copy a distributed vector to a full numpy array on every rank (entry ``i`` from
+    the vector's row ``perm[i]``, default ``i``: a numbering's layout order).  Collective."""
 
-    def __init__(self, vec: PETSc.Vec):
+    def __init__(self, vec: PETSc.Vec, perm: np.ndarray | None = None):
         self._scatter, self._full = PETSc.Scatter.toAll(vec)
+        self._perm = perm
 
     def __call__(self, vec: PETSc.Vec) -> np.ndarray:
         self._scatter.scatter(vec, self._full, addv=PETSc.InsertMode.INSERT_VALUES,
                               mode=PETSc.ScatterMode.FORWARD)
-        return self._full.getArray(readonly=True).copy()
+        full = self._full.getArray(readonly=True)
+        return full.copy() if self._perm is None else full[self._perm]
 
     def destroy(self) -> None:
         self._scatter.destroy()

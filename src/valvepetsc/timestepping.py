@@ -37,6 +37,7 @@ from valvepetsc.fluid import (FluidTerm, VelocityConditions, fluid_sizes, natura
 from valvepetsc.fsi import Coupling, coupling_terms
 from valvepetsc.layout import Layout
 from valvepetsc.mesh import MeshError, TriMesh
+from valvepetsc.numbering import cell_ranks
 from valvepetsc.petsc import EVENTS
 from valvepetsc.muscle import ChordTerm
 from valvepetsc.solid import ContactTerm, SolidTerm
@@ -149,6 +150,7 @@ class FSISimulation:
             self.ell = float(np.linalg.norm(self.solid.X[self.tip] - np.array(self.muscle.A)))
         self.smoothing = SmoothingOptions(layers=run.cutcell.smoothing_layers)
         self.boundary = Boundary(self.base)
+        self.ranks = cell_ranks(self.base, comm.size)  # cut cells inherit their parent's
         self.out = Path(run.output)
         # Newton holds each field to its own residual scale (valvepetsc.newton)
         U = velocity_scale(run.bcs, run.fluid.rho)
@@ -224,7 +226,7 @@ class FSISimulation:
         sdofs = (layout.offset["us"] + 2 * clamp[:, None] + np.arange(2)).ravel()
         dofs = np.concatenate([vbc.dofs, sdofs, disabled])
         vals = np.concatenate([vbc.values(t), np.zeros(len(sdofs) + len(disabled))])
-        assembler = Assembler(layout, terms, Dirichlet(dofs, vals))
+        assembler = Assembler(layout, terms, Dirichlet(dofs, vals), ranks=[self.ranks[am.parent]])
         # Newton's start: the last values, extrapolated with their rates unless ``predict``
         # is false (a retried step); λ^fsi (on this step's γ^f) and the fluid pressure
         # start from zero: they enter the equations linearly with constant Jacobian
