@@ -1,6 +1,7 @@
 """Where an FSI time step's time goes (experiment 5.1): adapt, map, assemble, the MUMPS
 analysis (MatLUFactorSym) and numeric factorisation (MatLUFactorNum), the triangular
-solves, and the rest (set-up of the step's system and post-processing).
+solves, and the rest (set-up of the step's system and post-processing); and the
+elements each rank assembled in the last step.
 
     .venv/bin/python bench/bench_step.py [--steps 40] [--warmup 3] [--run FILE] [PETSc options]
     mpirun -n 2 .venv/bin/python bench/bench_step.py
@@ -53,6 +54,7 @@ def main():
         rows = sim.run(ARGS.steps)
         wall, cpu = perf_counter() - t0, process_time() - c0
         ev1 = lu_events()
+        cells = comm.gather(sim.last["assembler"].n_cells)
     if comm.rank:
         return
     n = len(rows)
@@ -73,6 +75,9 @@ def main():
     direct = sum(lu.values())
     print(f"{'step':>10} {mean['t_step']:8.4f}   (wall {wall / n:.4f} s/step; "
           f"direct solve (analysis+factor+solve) {direct / mean['t_step']:.1%})")
+    fluid = [c[0] for c in cells]
+    print(f"triangles assembled per rank {fluid} (max/mean {max(fluid) / np.mean(fluid):.3f}); "
+          f"all elements (fluid, boundary, solid, coupling, contact terms) {[sum(c) for c in cells]}")
     steps = int(round(run.time.t_end / run.time.dt))
     print(f"projected {steps}-step cycle: {steps * wall / n / 60:.2f} min "
           f"(CPU time of this process: {steps * cpu / n / 60:.2f} min; the two differ on a loaded machine)")

@@ -274,8 +274,8 @@ class FSISimulation:
                  t_adapt=t2 - t1, t_map=t3 - t2, t_assemble=res.timings["assemble"],
                  t_factor=ev1["t_factor"] - ev0["t_factor"], t_solve=ev1["t_solve"] - ev0["t_solve"],
                  t_step=perf_counter() - t0)
-        self.last = {"x": x, "layout": layout, "fluid": fluid, "mesh": am.mesh, "coupling": coupling,
-                     "contact": contact, "xs": xs, "res": res}
+        self.last = {"x": x, "layout": layout, "assembler": asm, "fluid": fluid, "mesh": am.mesh,
+                     "coupling": coupling, "contact": contact, "xs": xs, "res": res}
         return nxt, new, q
 
     def _check_inside(self, xs: np.ndarray, t: float) -> None:
