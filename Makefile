@@ -51,13 +51,14 @@ run: install                ## the default experiment, 5.1 (make run RUN=runs/x.
 slab-figures: install       ## Figs. 8-10 and the history of the last 5.1 run (out/slab_contact/figures)
 	$(PY) -m valvepetsc.figures out/slab_contact
 
-test: test-serial test-mpi  ## all tests: serial, then the mpi ones under mpirun -n 2
+test: test-serial test-mpi  ## all tests: serial, then the mpi ones under mpirun -n 2, 3, 4
 
 test-serial: install
 	$(PY) -m pytest -m "not mpi" $(PYTEST_ARGS)
 
-test-mpi: install
+test-mpi: install           ## the mpi tests under 2 ranks, then (all but the contact restart) under 3 and 4
 	$(MPIRUN) $(PY) -m pytest -q -m mpi -p no:cacheprovider $(PYTEST_ARGS)
+	for n in 3 4; do mpirun -n $$n $(PY) -m pytest -q -m mpi -k "not in_contact" -p no:cacheprovider $(PYTEST_ARGS) || exit 1; done
 
 dfg-2d1: install            ## DFG 2D-1 (steady, Re = 20) with errors against the reference
 	$(PY) -m valvepetsc run runs/dfg_2d1.toml $(ARGS)

@@ -1,5 +1,5 @@
 """Test configuration: ``--petsc-options`` feeds PETSc's options database; ``mpi`` tests
-run only under ``mpirun -n 2`` (``make test`` does both)."""
+run only under ``mpirun -n N`` (``make test`` does both: N = 2, then 3 and 4)."""
 
 import gc
 import os
@@ -25,7 +25,7 @@ def pytest_configure(config):
 
 def pytest_collection_modifyitems(config, items):
     if MPI.COMM_WORLD.size == 1:
-        skip = pytest.mark.skip(reason="mpi test: run with mpirun -n 2 python -m pytest -m mpi")
+        skip = pytest.mark.skip(reason="mpi test: run with mpirun -n 2 (or 3, 4) python -m pytest -m mpi")
         for item in items:
             if "mpi" in item.keywords:
                 item.add_marker(skip)
