@@ -3,8 +3,11 @@ analysis (MatLUFactorSym) and numeric factorisation (MatLUFactorNum), the triang
 solves, and the rest (set-up of the step's system and post-processing); and the
 elements each rank assembled in the last step.
 
-    .venv/bin/python bench/bench_step.py [--steps 40] [--warmup 3] [--run FILE] [PETSc options]
+    .venv/bin/python bench/bench_step.py [--steps 40] [--warmup 3] [--run FILE] [--refine L] [PETSc options]
     mpirun -n 2 .venv/bin/python bench/bench_step.py
+
+``--refine L`` halves 5.1's base mesh sizes (h_zone, h_far of ``geometry.slab``) L times,
+as ``studies/contact.py`` does (L = 1: 4× the triangles, issue 11's second case).
 
 The first steps (JIT warm-up, numba cache load) are excluded from the averages.
 """
@@ -22,6 +25,7 @@ ap = argparse.ArgumentParser()
 ap.add_argument("--steps", type=int, default=40)
 ap.add_argument("--warmup", type=int, default=3)
 ap.add_argument("--run", default="runs/slab_contact.toml")
+ap.add_argument("--refine", type=int, default=0)
 ARGS, PETSC_ARGS = ap.parse_known_args()
 petsc4py.init([sys.argv[0], *PETSC_ARGS])
 from mpi4py import MPI  # noqa: E402
@@ -45,6 +49,10 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         tmp = comm.bcast(tmp)
         run = config.load(ARGS.run)
+        if ARGS.refine:
+            f = 0.5 ** ARGS.refine
+            run = replace(run, mesh=replace(run.mesh, file=Path("out/bench_meshes") / f"slab_l{ARGS.refine}.msh",
+                                            params={"h_zone": 1.25e-3 * f, "h_far": 4.0e-3 * f}))
         run = replace(run, output=Path(tmp) / f"out{comm.rank}", snapshots=(),
                       time=replace(run.time, save_every=10**9))
         sim = FSISimulation(run, comm, verbose=False)

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
+from numba import njit
 
 
 def partition(centres: np.ndarray, nparts: int) -> np.ndarray:
@@ -96,17 +97,13 @@ def number(n: int, dofs_list: Sequence[np.ndarray], ranks: Sequence[np.ndarray],
     none = size  # not yet placed
     owner = np.full(n, none, dtype=np.int64)
     for dofs, r in zip(dofs_list, ranks):
-        d = np.asarray(dofs)
-        used = d >= 0
-        np.minimum.at(owner, d[used], np.broadcast_to(np.asarray(r)[:, None], d.shape)[used])
-    rest = [np.asarray(d) for d in dofs_list[len(ranks):]]
+        _lowest(owner, owner, np.asarray(dofs, dtype=np.int64), np.asarray(r, dtype=np.int64), 0, none)
+    rest = [np.asarray(d, dtype=np.int64) for d in dofs_list[len(ranks):]]
     while rest:
         placed = owner.copy()
         for d in rest:
-            o = np.where(d >= 0, owner[np.maximum(d, 0)], none)
-            er = o.min(axis=1)
-            free = (d >= 0) & (o == none) & (er < none)[:, None]
-            np.minimum.at(placed, d[free], np.broadcast_to(er[:, None], d.shape)[free])
+            er = np.where(d >= 0, owner[np.maximum(d, 0)], none).min(axis=1)
+            _lowest(placed, owner, d, er, none, none)
         if np.array_equal(placed, owner):
             break
         owner = placed
@@ -118,3 +115,17 @@ def number(n: int, dofs_list: Sequence[np.ndarray], ranks: Sequence[np.ndarray],
     counts = np.bincount(owner, minlength=size)
     r0 = int(counts[:rank].sum())
     return Numbering(owner, perm, order, rank, r0, r0 + int(counts[rank]))
+
+
+@njit(cache=True)
+def _lowest(out, owner, dofs, er, above, none):
+    """out[d] = min(out[d], er[e]) for the dofs d ≥ 0 of every element e with a rank
+    (er[e] < ``none``) where owner[d] ≥ ``above`` (0: every dof; ``none``: the unplaced)."""
+    for e in range(dofs.shape[0]):
+        r = er[e]
+        if r >= none:
+            continue
+        for j in range(dofs.shape[1]):
+            d = dofs[e, j]
+            if d >= 0 and owner[d] >= above and r < out[d]:
+                out[d] = r
