@@ -129,3 +129,19 @@ def _dense(system, data):
     for r in range(p.r1 - p.r0):
         A[r, p.indices[p.indptr[r]:p.indptr[r + 1]]] += data[p.indptr[r]:p.indptr[r + 1]]
     return A
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("condense", [True, False])
+def test_field_index_sets_cover_each_field_once(condense):
+    """The index sets of §4.5 under MPI: each rank's rows of a field, together every
+    (kept) row of that field once."""
+    comm = MPI.COMM_WORLD
+    asm = _assembler(comm)
+    system = asm.system(condense)
+    for f in ("uf", "pf", "us", "lf"):
+        idx = asm.layout.field_is(f, system).getIndices()
+        assert np.all((idx >= system.r0) & (idx < system.r1))
+        rows = np.sort(np.concatenate(comm.allgather(idx)))
+        want = system.index[asm.layout.field_slice(f)]
+        assert np.array_equal(rows, np.sort(want[want >= 0]))
