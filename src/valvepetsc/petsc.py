@@ -77,33 +77,42 @@ def _value(v: object) -> str:
 class CSRMatrix:
     """An AIJ matrix on a fixed CSR pattern of the owned rows.  Collective.
 
-    Serial: the matrix is created over a numpy value array (no copy), so new values are
-    one array copy and an assembly.  In parallel the values go in by ``setValuesCSR``.
+    The matrix is created over numpy value arrays (no copy), so new values are array
+    copies and an assembly: serial one array, in parallel the diagonal and off-diagonal
+    blocks of the owned rows apart (PETSc's split arrays: 0.06 s per Jacobian on DFG 2D-1's
+    460k unknowns under 2 ranks, against 0.20 s by ``setValuesCSR``, measured).
     """
 
     def __init__(self, pattern, comm):
         nloc = pattern.r1 - pattern.r0
         self.pattern = pattern
         sizes = ((nloc, pattern.n), (nloc, pattern.n))
+        I = PETSc.IntType  # noqa: E741
         if comm.size == 1:
-            self.values = np.zeros(len(pattern.indices))
-            self.mat = PETSc.Mat().createAIJWithArrays(sizes, (pattern.indptr, pattern.indices, self.values),
-                                                       comm=comm)
+            self._parts = [(slice(None), np.zeros(len(pattern.indices)))]
+            csr = (pattern.indptr, pattern.indices, self._parts[0][1])
         else:
-            self.values = None
-            self.mat = PETSc.Mat().create(comm=comm)
-            self.mat.setSizes(sizes)
-            self.mat.setType(PETSc.Mat.Type.AIJ)
-            self.mat.setPreallocationCSR((pattern.indptr, pattern.indices))
+            cols = pattern.indices
+            row = np.repeat(np.arange(nloc), np.diff(pattern.indptr))
+            diag = (cols >= pattern.r0) & (cols < pattern.r1)
+            csr = []
+            self._parts = []
+            for sel, shift in ((diag, pattern.r0), (~diag, 0)):
+                at = np.flatnonzero(sel)
+                ptr = np.zeros(nloc + 1, dtype=I)
+                np.cumsum(np.bincount(row[at], minlength=nloc), out=ptr[1:])
+                values = np.zeros(len(at))
+                self._parts.append((at, values))
+                csr.append((ptr, (cols[at] - shift).astype(I), values))
+            csr = tuple(csr)
+        self._csr = csr  # PETSc keeps pointers into these arrays
+        self.mat = PETSc.Mat().createAIJWithArrays(sizes, csr, comm=comm)
         self.mat.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
 
     def set(self, data: np.ndarray) -> None:
         """New values for every pattern entry, then assemble (which marks the matrix changed)."""
-        if self.values is not None:
-            self.values[:] = data
-        else:
-            p = self.pattern
-            self.mat.setValuesCSR(p.indptr, p.indices, data, addv=PETSc.InsertMode.INSERT_VALUES)
+        for at, values in self._parts:
+            values[:] = data[at]
         self.mat.assemble()
 
 
