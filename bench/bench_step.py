@@ -62,7 +62,7 @@ def main():
         rows = sim.run(ARGS.steps)
         wall, cpu = perf_counter() - t0, process_time() - c0
         ev1 = lu_events()
-        cells = comm.gather(sim.last["assembler"].n_cells)
+        cells = comm.gather(sim.last.step.assembler.n_cells)
     if comm.rank:
         return
     n = len(rows)
