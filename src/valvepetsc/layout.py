@@ -26,7 +26,7 @@ WIDTH = MappingProxyType({"uf": 2, "pf": 3, "us": 2, "ps": 3, "lf": 1, "lc": 1})
 
 
 class Layout:
-    """Sizes, offsets and ownership of the fields (§4.5).  Collective on ``comm``.
+    """Sizes, offsets and body blocks of the fields (§4.5).
 
     ``sizes[f]`` is the size of field ``f``; for the body fields it may be a sequence,
     the sizes of the bodies' blocks (a plain number: one body).
