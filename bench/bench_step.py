@@ -1,9 +1,13 @@
 """Where an FSI time step's time goes (experiment 5.1): adapt, map, assemble, the MUMPS
 analysis (MatLUFactorSym) and numeric factorisation (MatLUFactorNum), the triangular
-solves, and the rest (set-up of the step's system and post-processing).
+solves, and the rest (set-up of the step's system and post-processing); and the
+elements each rank assembled in the last step.
 
-    .venv/bin/python bench/bench_step.py [--steps 40] [--warmup 3] [--run FILE] [PETSc options]
+    .venv/bin/python bench/bench_step.py [--steps 40] [--warmup 3] [--run FILE] [--refine L] [PETSc options]
     mpirun -n 2 .venv/bin/python bench/bench_step.py
+
+``--refine L`` halves 5.1's base mesh sizes (h_zone, h_far of ``geometry.slab``) L times,
+as ``studies/contact.py`` does (L = 1: 4× the triangles, issue 11's second case).
 
 The first steps (JIT warm-up, numba cache load) are excluded from the averages.
 """
@@ -21,6 +25,7 @@ ap = argparse.ArgumentParser()
 ap.add_argument("--steps", type=int, default=40)
 ap.add_argument("--warmup", type=int, default=3)
 ap.add_argument("--run", default="runs/slab_contact.toml")
+ap.add_argument("--refine", type=int, default=0)
 ARGS, PETSC_ARGS = ap.parse_known_args()
 petsc4py.init([sys.argv[0], *PETSC_ARGS])
 from mpi4py import MPI  # noqa: E402
@@ -44,6 +49,10 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         tmp = comm.bcast(tmp)
         run = config.load(ARGS.run)
+        if ARGS.refine:
+            f = 0.5 ** ARGS.refine
+            run = replace(run, mesh=replace(run.mesh, file=Path("out/bench_meshes") / f"slab_l{ARGS.refine}.msh",
+                                            params={"h_zone": 1.25e-3 * f, "h_far": 4.0e-3 * f}))
         run = replace(run, output=Path(tmp) / f"out{comm.rank}", snapshots=(),
                       time=replace(run.time, save_every=10**9))
         sim = FSISimulation(run, comm, verbose=False)
@@ -53,6 +62,7 @@ def main():
         rows = sim.run(ARGS.steps)
         wall, cpu = perf_counter() - t0, process_time() - c0
         ev1 = lu_events()
+        cells = comm.gather(sim.last.step.assembler.n_cells)
     if comm.rank:
         return
     n = len(rows)
@@ -73,6 +83,9 @@ def main():
     direct = sum(lu.values())
     print(f"{'step':>10} {mean['t_step']:8.4f}   (wall {wall / n:.4f} s/step; "
           f"direct solve (analysis+factor+solve) {direct / mean['t_step']:.1%})")
+    fluid = [c[0] for c in cells]
+    print(f"triangles assembled per rank {fluid} (max/mean {max(fluid) / np.mean(fluid):.3f}); "
+          f"all elements (fluid, boundary, solid, coupling, contact terms) {[sum(c) for c in cells]}")
     steps = int(round(run.time.t_end / run.time.dt))
     print(f"projected {steps}-step cycle: {steps * wall / n / 60:.2f} min "
           f"(CPU time of this process: {steps * cpu / n / 60:.2f} min; the two differ on a loaded machine)")

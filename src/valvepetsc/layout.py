@@ -3,9 +3,9 @@
 The global vector is field-contiguous in the order ``uf pf us ps lf lc``; a field's
 local index ``i`` is global ``offset[name] + i``.  The solid fields (``us ps lf lc``)
 hold one contiguous block per body (leaflet), in body order (§4.5 with several solids):
-:meth:`Layout.dofs` numbers a body's nodes, cells or multipliers in one place.  Rows are
-owned in contiguous blocks (PETSc's default split), so a rank's ownership range cuts
-across fields.
+:meth:`Layout.dofs` numbers a body's nodes, cells or multipliers in one place.  Which
+rank owns which rows is the assembler's :class:`~valvepetsc.numbering.Numbering`, a
+permutation of this index.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ WIDTH = MappingProxyType({"uf": 2, "pf": 3, "us": 2, "ps": 3, "lf": 1, "lc": 1})
 
 
 class Layout:
-    """Sizes, offsets and ownership of the fields (§4.5).  Collective on ``comm``.
+    """Sizes, offsets and body blocks of the fields (§4.5).
 
     ``sizes[f]`` is the size of field ``f``; for the body fields it may be a sequence,
     the sizes of the bodies' blocks (a plain number: one body).
@@ -48,14 +48,6 @@ class Layout:
             n += self.sizes[f]
         self.offset = MappingProxyType(off)
         self.size = n
-        rank, nranks = comm.rank, comm.size
-        counts = [n // nranks + (r < n % nranks) for r in range(nranks)]
-        self.r0 = sum(counts[:rank])
-        self.r1 = self.r0 + counts[rank]
-
-    @property
-    def n_owned(self) -> int:
-        return self.r1 - self.r0
 
     def block(self, name: str, body: int = 0) -> slice:
         """Global index range of body ``body``'s block of field ``name``."""
@@ -76,23 +68,14 @@ class Layout:
         """Global index range of a field."""
         return slice(self.offset[name], self.offset[name] + self.sizes[name])
 
-    def field_is(self, name: str, system=None) -> PETSc.IS:
-        """Index set of the owned rows of field ``name`` (for fieldsplit and diagnostics).
-
-        ``system`` (an :class:`~valvepetsc.assembly.System`: ``keep`` the sorted layout
-        index of each of its unknowns, rows ``[r0, r1)`` owned) numbers the rows of a
-        system that lacks some dofs (static condensation); default: the layout's own.
-        """
-        s = self.field_slice(name)
-        if system is None:
-            start, stop, r0, r1 = s.start, s.stop, self.r0, self.r1
-        else:
-            start, stop = np.searchsorted(system.keep, [s.start, s.stop])
-            r0, r1 = system.r0, system.r1
-        lo, hi = max(start, r0), min(stop, r1)
-        idx = np.arange(lo, max(lo, hi), dtype=PETSc.IntType)
+    def field_is(self, name: str, system) -> PETSc.IS:
+        """Index set of the owned rows of field ``name`` (for fieldsplit and diagnostics)
+        in ``system``, an :class:`~valvepetsc.assembly.System` (``index`` the row of every
+        layout dof, −1 if condensed; rows ``[r0, r1)`` owned)."""
+        idx = system.index[self.field_slice(name)]
+        idx = np.sort(idx[(idx >= system.r0) & (idx < system.r1)]).astype(PETSc.IntType)
         return PETSc.IS().createGeneral(idx, comm=self.comm)
 
-    def set_fieldsplit(self, pc: PETSc.PC, system=None) -> None:
+    def set_fieldsplit(self, pc: PETSc.PC, system) -> None:
         """Name the non-empty fields on ``pc`` so ``-pc_type fieldsplit`` can use them."""
         pc.setFieldSplitIS(*[(f, self.field_is(f, system)) for f in FIELDS if self.sizes[f]])

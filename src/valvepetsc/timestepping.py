@@ -39,6 +39,7 @@ from valvepetsc.fsi import Coupling, coupling_terms
 from valvepetsc.layout import Layout
 from valvepetsc.leaflets import Body, check_apart, place
 from valvepetsc.mesh import MeshError, TriMesh
+from valvepetsc.numbering import cell_ranks
 from valvepetsc.petsc import EVENTS
 from valvepetsc.muscle import ChordTerm
 from valvepetsc.contact_pair import PairContactTerm, ccw_chain
@@ -147,6 +148,7 @@ class FSISimulation:
         self.bodies, self.pairs = self._contact_pairs(self._place(run.leaflets), run.contact.pairs)
         self.smoothing = SmoothingOptions(layers=run.cutcell.smoothing_layers)
         self.boundary = Boundary(self.base)
+        self.ranks = cell_ranks(self.base, comm.size)  # cut cells inherit their parent's
         self.out = Path(run.output)
         # Newton holds each field to its own residual scale (valvepetsc.newton): the
         # largest over the leaflets
@@ -250,7 +252,7 @@ class FSISimulation:
         sdofs = [layout.dofs("us", b.mesh.boundary_nodes(b.spec.clamp), i).ravel() for i, b in enumerate(B)]
         dofs = np.concatenate([vbc.dofs, *sdofs, *disabled])
         vals = np.concatenate([vbc.values(t), np.zeros(len(dofs) - len(vbc.dofs))])
-        assembler = Assembler(layout, terms, Dirichlet(dofs, vals))
+        assembler = Assembler(layout, terms, Dirichlet(dofs, vals), ranks=[self.ranks[am.parent]])
         # Newton's start: the last values, extrapolated with their rates unless ``predict``
         # is false (a retried step); λ^fsi (on this step's γ^f) and the fluid pressure
         # start from zero: they enter the equations linearly with constant Jacobian
