@@ -12,7 +12,10 @@ its quadratic edges are the "contact surface" of §2.3, now moving; the gap is m
 along the master's outward normal n at the closest point π(x) on them.  Checking each
 surface against the other (two passes) was not chosen: where the meshes match the two
 sets of conditions coincide (a singular saddle-point matrix), where they do not they
-over-constrain the interface.
+over-constrain the interface.  A master *corner* between two slave nodes is held by no row,
+though: where two bodies meet corner to corner (two leaflets' tips) a second term with only
+the master's corner nodes as slave (its tip chain) holds them, the rows of the two terms
+then constraining different points.
 
 **The traction, not point forces.**  The multipliers are the nodal values of a contact
 traction λ_h = Σ_i Φ_i λ_i on the slave (Φ_i piecewise linear on the two halves of each

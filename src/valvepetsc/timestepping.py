@@ -177,9 +177,9 @@ class FSISimulation:
         """The leaflet–leaflet contacts: each slave's γ^c chain against its master's, the
         slave's multipliers after its wall contact's in its ``lc`` block."""
         bodies, out = list(bodies), []
-        for s, m in pairs:
+        for s, m, parts in pairs:
             bs, bm = bodies[s], bodies[m]
-            sc, mc = ccw_chain(bs.mesh, bs.spec.contact_parts), ccw_chain(bm.mesh, bm.spec.contact_parts)
+            sc, mc = ccw_chain(bs.mesh, parts or bs.spec.contact_parts), ccw_chain(bm.mesh, bm.spec.contact_parts)
             out.append(Pair(s, m, sc, mc, len(bs.contact_nodes) + bs.pair_lc))
             bodies[s] = replace(bs, pair_lc=bs.pair_lc + len(sc))
         return tuple(bodies), tuple(out)

@@ -23,6 +23,9 @@ def with_(tmp_path, old, new):
     ("[[0, 2]]", "two different leaflet indices"),
     ("[[0, 1], [0, 1]]", "a pair is given twice"),
     ('[["a", 0]]', "two different leaflet indices"),
+    ('[[1, 0], [0, 1, 3]]', "the third entry is the slave's parts, a name or a list of names"),
+    ('[[1, 0], [0, 1, []]]', "the third entry is the slave's parts"),
+    ('[[1, 0, "tip"], [1, 0, ["tip"]]]', "a pair is given twice"),
 ])
 def test_bad_pairs(tmp_path, pairs, message):
     with pytest.raises(config.ConfigError, match=message):
@@ -41,3 +44,9 @@ def test_mirror_across_an_unknown_or_vertical_part(tmp_path):
         f.write_text(f.read_text().replace('file = "meshes/slab.msh"', f'file = "{tmp_path}/slab.msh"'))
         with pytest.raises(config.ConfigError, match=f"mesh.mirror: {message}"):
             load_mesh(config.load(f), MPI.COMM_SELF)
+
+
+def test_pair_with_the_slave_parts(tmp_path):
+    """[slave, master, parts]: the slave's γ^c of that pair (the master's tip corners)."""
+    run = config.load(with_(tmp_path, "pairs = [[1, 0]]", 'pairs = [[1, 0], [0, 1, "tip"]]'))
+    assert run.contact.pairs == ((1, 0, None), (0, 1, ("tip",)))

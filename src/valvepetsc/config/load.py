@@ -265,16 +265,25 @@ def _solid_contact(t: Table) -> SolidContact:
     return c
 
 
-def _pairs(v: list, n: int, where: str) -> tuple[tuple[int, int], ...]:
-    """Leaflet–leaflet contact pairs [slave, master] (0-based ``[[solid]]`` indices)."""
+def _pairs(v: list, n: int, where: str) -> tuple[tuple, ...]:
+    """Leaflet–leaflet contact pairs [slave, master] or [slave, master, parts] (0-based
+    ``[[solid]]`` indices; ``parts``: the slave's γ^c for this pair, default its
+    ``contact``)."""
     out = []
     for i, p in enumerate(v):
-        if (not isinstance(p, list) or len(p) != 2 or not all(type(k) is int for k in p)
-                or not all(0 <= k < n for k in p) or p[0] == p[1]):
+        if (not isinstance(p, list) or len(p) not in (2, 3) or not all(type(k) is int for k in p[:2])
+                or not all(0 <= k < n for k in p[:2]) or p[0] == p[1]):
             raise ConfigError(f"{where}[{i}]: a pair is [slave, master], two different leaflet "
                               f"indices in 0..{n - 1}, got {p!r}")
-        out.append((p[0], p[1]))
-    if len(set(out)) != len(out):
+        parts = None
+        if len(p) == 3:
+            parts = (p[2],) if isinstance(p[2], str) else p[2]
+            if not isinstance(parts, list | tuple) or not parts or not all(isinstance(q, str) for q in parts):
+                raise ConfigError(f"{where}[{i}]: the third entry is the slave's parts, a name or "
+                                  f"a list of names, got {p[2]!r}")
+            parts = tuple(parts)
+        out.append((p[0], p[1], parts))
+    if len({(s, m, q) for s, m, q in out}) != len(out):
         raise ConfigError(f"{where}: a pair is given twice")
     return tuple(out)
 

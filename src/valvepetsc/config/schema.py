@@ -170,9 +170,10 @@ class Contact:
     """Rigid contact of γ^c (the coupled side's nodes) with a straight fluid wall (§4.3)."""
 
     wall: str | None = None
-    #: leaflet–leaflet contact (issue 13): (slave, master) leaflet indices, the slave's γ^c
-    #: nodes against the master's γ^c segments (:mod:`valvepetsc.contact_pair`)
-    pairs: tuple[tuple[int, int], ...] = ()
+    #: leaflet–leaflet contact (issue 13): (slave, master, parts) leaflet indices, the slave's
+    #: γ^c nodes (of ``parts``; None: its ``contact``) against the master's γ^c segments
+    #: (:mod:`valvepetsc.contact_pair`)
+    pairs: tuple[tuple[int, int, tuple[str, ...] | None], ...] = ()
     gap: str = "node"  # the pairs' gap rows: "node" (collocated, §4.3) or "mortar"
     scaling: float | None = None  # complementarity c of Eq. 15's row, default G (moves no
 
