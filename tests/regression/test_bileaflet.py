@@ -4,7 +4,8 @@ the contact onset) to the first leaflet–leaflet contact and past it, against t
 half-model's reference history (tests/data/reference_slab.npz, the same Δt): the tip path
 of both leaflets while they are mirror images, the contact start, no penetration, λ ≥ 0
 (both passes of the run file).  At this Δt neither pass has an active node at 0.05 s any
-more (measured; at the run file's 1 ms they stay in contact to 0.07 s and beyond, README)."""
+more (measured; at the run file's 1 ms they stay in contact to 0.07 s, as far as measured:
+README)."""
 
 from dataclasses import replace
 from pathlib import Path
