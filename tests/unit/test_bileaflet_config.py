@@ -18,6 +18,9 @@ def with_(tmp_path, old, new):
     return f
 
 
+PAIRS = 'pairs = [[1, 0], [0, 1, "tip"]]'  # the run file's
+
+
 @pytest.mark.parametrize("pairs, message", [
     ("[[1, 1]]", r"a pair is \[slave, master\], two different leaflet indices in 0..1"),
     ("[[0, 2]]", "two different leaflet indices"),
@@ -29,12 +32,12 @@ def with_(tmp_path, old, new):
 ])
 def test_bad_pairs(tmp_path, pairs, message):
     with pytest.raises(config.ConfigError, match=message):
-        config.load(with_(tmp_path, "pairs = [[1, 0]]", f"pairs = {pairs}"))
+        config.load(with_(tmp_path, PAIRS, f"pairs = {pairs}"))
 
 
 def test_bad_gap(tmp_path):
     with pytest.raises(config.ConfigError, match="gap: 'nodal' is not one of node, mortar"):
-        config.load(with_(tmp_path, 'gap = "mortar"', 'gap = "nodal"'))
+        config.load(with_(tmp_path, 'gap = "node"', 'gap = "nodal"'))
 
 
 def test_mirror_across_an_unknown_or_vertical_part(tmp_path):
@@ -48,5 +51,6 @@ def test_mirror_across_an_unknown_or_vertical_part(tmp_path):
 
 def test_pair_with_the_slave_parts(tmp_path):
     """[slave, master, parts]: the slave's γ^c of that pair (the master's tip corners)."""
-    run = config.load(with_(tmp_path, "pairs = [[1, 0]]", 'pairs = [[1, 0], [0, 1, "tip"]]'))
+    run = config.load(with_(tmp_path, PAIRS, 'pairs = [[1, 0], [0, 1, ["tip"]]]'))
     assert run.contact.pairs == ((1, 0, None), (0, 1, ("tip",)))
+    assert config.load(with_(tmp_path, PAIRS, "pairs = [[1, 0]]")).contact.pairs == ((1, 0, None),)
