@@ -13,8 +13,8 @@ gives the position X_A the node came from.  The grid velocity is
 the velocity of the node moving from X_A at t^n to x_C at t^{n+1}; the momentum equation
 then convects with ``u − u_grid`` (Eq. 19), which vanishes for a mesh that moves with the
 fluid.  Nodes found in a cell of B that coincides with A (none of its nodes moved) get
-``X_A = x_C`` and so a grid velocity of exactly zero; so do nodes of C that lie on a node
-of B that did not move (where B folds near a contact wall, a folded cell may cover them).
+``X_A = x_C`` and so a grid velocity of exactly zero; so do nodes of C on a node of B
+that did not move but found in a folded cell of B that covers it (near a contact wall).
 
 Cells of B whose area dropped to (almost) zero or below are skipped (the paper allows
 them near walls in contact); a node in no cell takes the nearest candidate with clamped
@@ -235,27 +235,28 @@ def ale_map(
         copy_new = new.mesh.cell_nodes()[tn[same]].ravel()
         copy_old = cn_old[to[same]].ravel()
         todo[copy_new] = False
-    # A node of M** at an unmoved node of B is that node of M*: it keeps its value and has
-    # no grid velocity.  (Located in B, it would give the same up to round-off where B is
-    # a valid mesh; where B folds near a contact wall, a folded cell may cover it deeper
-    # than its own and give it a spurious grid velocity, measured 1.2 m/s on the axis in
-    # 5.2, which stalled the next Newton solve.)
-    still = _unmoved_nodes(np.concatenate([P_aux, mid_aux]),
-                           np.concatenate([mo.points, mo.midpoints]), x_new)
-    todo[still[0]] = False
     rest = np.flatnonzero(todo)
     loc = Locator(aux_coords, active)
     cell, xi, found = loc.locate(x_new[rest], tol=1e-10, prefer=unchanged)
     if np.any(cell < 0):
         raise CutCellError(f"{int(np.sum(cell < 0))} nodes of the new mesh lie outside the old one")
+    # A node of M** on an unmoved node of B but located in a cell of B that is not one of
+    # that node's own is covered by a folded cell (B folds near a contact wall; a folded
+    # cell can hold the node deeper than its own): it is that node of M*, with its value
+    # and no grid velocity.  (The folded cell's grid velocity, up to 2.9 m/s on the axis
+    # in 5.2, stalled the next Newton solve.)  Elsewhere the located value stands.
+    hit, node = _unmoved_nodes(np.concatenate([P_aux, mid_aux]),
+                               np.concatenate([mo.points, mo.midpoints]), x_new[rest])
+    folded = ~np.any(cn_old[cell[hit], :6] == node[:, None], axis=1)
+    hit, node = hit[folded], node[folded]
     u_r, g_r = _interpolate(cell, xi, cn_old, u_old, old_coords, unchanged, x_new[rest],
                             float(dt))
+    u_r[hit], g_r[hit] = u_old[node], 0.0
     u_new = np.empty((len(x_new), u_old.shape[1]))
     u_grid = np.zeros((len(x_new), 2))
     u_new[copy_new] = u_old[copy_old]
     u_new[rest] = u_r
     u_grid[rest] = g_r
-    u_new[still[0]] = u_old[still[1]]
     return u_new, u_grid
 
 

@@ -220,16 +220,16 @@ def test_tip_sliding_along_the_wall():
 
 def test_node_on_an_unmoved_node_of_a_folded_b_keeps_its_value():
     """γ^f moved by more than a cell folds B over its neighbours; a node of M** on a node
-    of B that did not move is that node of M*: old value, zero grid velocity (located in B,
-    a folded cell covering it deeper gave it a spurious grid velocity, §4.6)."""
+    of B that did not move is that node of M*: old value, no grid velocity (a folded cell
+    of B covering it deeper than its own gave it a spurious grid velocity, §4.6)."""
     old = adapt(BASE, curve(), 0.2, curved=False)
     u = field(old.mesh.node_coords())
-    vel = np.tile(np.array([0.09, -0.11]) / DT, (len(u), 1))
+    vel = np.tile(np.array([0.0, 0.2]) / DT, (len(u), 1))
     P, mid = auxiliary_mesh(old, vel * DT)
     m = old.mesh
     b, a = np.concatenate([P, mid]), np.concatenate([m.points, m.midpoints])
     still = np.flatnonzero(np.all(b == a, axis=1))
     u_new, u_grid = ale_map(old, u, DT, old, gamma_velocity=vel)
     assert len(still) > 0.5 * len(a)
-    assert np.all(u_grid[still] == 0.0)
-    assert np.all(u_new[still] == u[still])
+    assert np.abs(u_grid[still]).max() <= 1e-12 / DT  # round-off where not folded
+    assert np.abs(u_new[still] - u[still]).max() <= 1e-12
