@@ -18,15 +18,21 @@ def with_(tmp_path, old, new):
     return f
 
 
+PAIRS = "pairs = [[1, 0]]"  # the run file's
+
+
 @pytest.mark.parametrize("pairs, message", [
     ("[[1, 1]]", r"a pair is \[slave, master\], two different leaflet indices in 0..1"),
     ("[[0, 2]]", "two different leaflet indices"),
     ("[[0, 1], [0, 1]]", "a pair is given twice"),
     ('[["a", 0]]', "two different leaflet indices"),
+    ('[[1, 0], [0, 1, 3]]', "the third entry is the slave's parts, a name or a list of names"),
+    ('[[1, 0], [0, 1, []]]', "the third entry is the slave's parts"),
+    ('[[1, 0, "tip"], [1, 0, ["tip"]]]', "a pair is given twice"),
 ])
 def test_bad_pairs(tmp_path, pairs, message):
     with pytest.raises(config.ConfigError, match=message):
-        config.load(with_(tmp_path, "pairs = [[1, 0]]", f"pairs = {pairs}"))
+        config.load(with_(tmp_path, PAIRS, f"pairs = {pairs}"))
 
 
 def test_bad_gap(tmp_path):
@@ -41,3 +47,10 @@ def test_mirror_across_an_unknown_or_vertical_part(tmp_path):
         f.write_text(f.read_text().replace('file = "meshes/slab.msh"', f'file = "{tmp_path}/slab.msh"'))
         with pytest.raises(config.ConfigError, match=f"mesh.mirror: {message}"):
             load_mesh(config.load(f), MPI.COMM_SELF)
+
+
+def test_pair_with_the_slave_parts(tmp_path):
+    """[slave, master, parts]: the slave's γ^c of that pair (the master's tip corners)."""
+    run = config.load(with_(tmp_path, PAIRS, 'pairs = [[1, 0], [0, 1, ["tip"]]]'))
+    assert run.contact.pairs == ((1, 0, None), (0, 1, ("tip",)))
+    assert config.load(with_(tmp_path, PAIRS, "pairs = [[1, 0]]")).contact.pairs == ((1, 0, None),)
