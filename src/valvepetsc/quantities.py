@@ -91,9 +91,9 @@ def swept(body: Body, us: np.ndarray, xs: np.ndarray) -> float:
     return float(np.einsum("q,eqd,eqd->", w, v, n_ds))
 
 
-def summary(rows: list[dict], wall: float) -> dict:
+def summary(rows: list[dict], wall: float, dt: float) -> dict:
     """Contact times (per leaflet: suffix ``_i`` for leaflet i ≥ 1), peak Δp, element and
-    coupling counts, time split of a run."""
+    coupling counts, time split of a run whose steps are ``dt`` unless halved."""
     t = np.array([r["t"] for r in rows])
     out = {"steps": len(rows), "wall_time_s": wall,
            "triangles_min": int(min(r["triangles"] for r in rows)),
@@ -103,7 +103,7 @@ def summary(rows: list[dict], wall: float) -> dict:
            "dp_max": float(np.nanmax([r["dp"] for r in rows])),
            "newton_its_mean": float(np.mean([r["newton_its"] for r in rows])),
            # steps retried with a smaller Δt (the last one may be short to land on t_end)
-           "halvings": int(np.sum(np.array([r["dt"] for r in rows[:-1]]) < 0.999 * max(r["dt"] for r in rows)))}
+           "halvings": int(np.sum(np.array([r["dt"] for r in rows[:-1]]) < 0.999 * dt))}
     for sfx in [""] + sorted(k[len("contact_active"):] for k in rows[0] if k.startswith("contact_active_")):
         active = np.array([r["contact_active" + sfx] for r in rows]) > 0
         if active.any():

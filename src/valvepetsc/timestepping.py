@@ -428,7 +428,7 @@ class FSISimulation:
             out.history.close()
             self.reuse.close()
         if rows:
-            summ = quantities.summary(rows, perf_counter() - wall)
+            summ = quantities.summary(rows, perf_counter() - wall, dt0)
             if self.comm.rank == 0:
                 io.write_json(self.out / "summary.json", summ)
             for k, v in summ.items():
