@@ -460,6 +460,7 @@ class Assembler:
         comm = layout.comm
         self.numbering = num = number(layout.size, self._dofs, self._ranks, comm.rank, comm.size)
         self._own_bc = np.flatnonzero(num.mine(d))
+        self._bc_rows = num.rows(d[self._own_bc])  # the owned Dirichlet rows, once per mesh
         self._rcells = [np.flatnonzero(num.mine(dofs).any(axis=1)) for dofs in self._dofs]
         self._rrows = [num.rows(dofs[c]) for dofs, c in zip(self._dofs, self._rcells)]
         self._systems: dict[bool, System] = {}
@@ -481,7 +482,7 @@ class Assembler:
 
     def _dirichlet_rows(self, F: np.ndarray, x: np.ndarray) -> None:
         d, own = self.dirichlet, self._own_bc
-        F[self.numbering.rows(d.dofs[own])] = x[d.dofs[own]] - d.values[own]
+        F[self._bc_rows] = x[d.dofs[own]] - d.values[own]
 
     def residual(self, x: np.ndarray) -> np.ndarray:
         """Owned residual F(x), Dirichlet rows ``x_i − g_i``."""
@@ -539,7 +540,7 @@ class Assembler:
         sdofs = [np.where(dofs >= 0, index[np.maximum(dofs, 0)], -1) for dofs in self._dofs]
         cells = self._rcells
         pattern = build_pattern(len(keep), q0, q1, sdofs, cells)
-        frows = tuple(num.rows(dofs[c]) for dofs, c in zip(self._dofs, cells))
+        frows = tuple(self._rrows)
         if ti >= 0:
             which = np.flatnonzero(np.isin(cells[ti], elems))
             cdofs = np.ascontiguousarray(self._dofs[ti][cells[ti][which]])
