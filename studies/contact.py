@@ -8,8 +8,11 @@ under shifts of the leaflet by fractions of an element (issue 9, acceptance 4).
 on the paper's mesh the leaflet (attachment and tip) moved by +0.3 and +0.6 mm in x.
 5.2 (``runs/mitral_coarse+.toml``): the coarse+ mesh, the leaflet moved by 0, +0.3, +0.6 mm.
 Printed per run: contact intervals (first and last step with an active contact node, see
-the README), peak Δp, Newton iterations and Δt halvings; then the spreads.  Every run
-writes its own folder under ``out/contact_study/`` (history, summary); a finished run is
+the README), peak Δp, Newton iterations, Δt halvings and the mean leak (history's
+``leak``, the section flux less the volume the coupled side sweeps) within 10 ms of the peak
+Δp, as a share of the largest inflow; then the spreads.  The muscle's A and stop move with the
+leaflet (5.2), so a shift is a translation of the whole structure against the fluid mesh.
+Every run writes its own folder under ``out/contact_study/`` (history, summary); a finished run is
 not run again (delete its folder to redo it).
 """
 
@@ -21,6 +24,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import petsc4py
 
 petsc4py.init(sys.argv[:1])
@@ -44,8 +48,10 @@ def case(path: str, name: str, dx: float = 0.0, level: int = 0, t_end: float | N
         mesh = replace(mesh, file=OUT / "meshes" / f"slab_l{level}.msh", params=params)
     (s,) = run.leaflets
     time = run.time if t_end is None else replace(run.time, t_end=t_end)
+    muscle = s.muscle and replace(s.muscle, A=(s.muscle.A[0] + dx, s.muscle.A[1]), stop=s.muscle.stop + dx)
     return replace(run, name=name, output=OUT / name, mesh=mesh, snapshots=(), time=time,
-                   leaflets=(replace(s, attach=(s.attach[0] + dx, s.attach[1]), tip=(s.tip[0] + dx, s.tip[1])),))
+                   leaflets=(replace(s, attach=(s.attach[0] + dx, s.attach[1]), tip=(s.tip[0] + dx, s.tip[1]),
+                                     muscle=muscle),))
 
 
 def result(run) -> dict:
@@ -54,7 +60,10 @@ def result(run) -> dict:
     if not summary.is_file():
         FSISimulation(run, MPI.COMM_WORLD, verbose=False).run()
     s = json.loads(summary.read_text())
-    return {"name": run.name, "steps": s["steps"], "contact_starts": s.get("contact_starts", []),
+    h = np.genfromtxt(run.output / "history.csv", delimiter=",", names=True)
+    peak = np.abs(h["t"] - h["t"][np.nanargmax(h["dp"])]) <= 0.01
+    return {"leak_peak": float(h["leak"][peak].mean() / np.abs(h["q_in"]).max()),
+            "name": run.name, "steps": s["steps"], "contact_starts": s.get("contact_starts", []),
             "contact_ends": s.get("contact_ends", []), "dp_max": s["dp_max"],
             "newton": s["newton_its_mean"], "halvings": s.get("halvings", 0), "wall_s": s["wall_time_s"]}
 
@@ -62,11 +71,12 @@ def result(run) -> dict:
 def spread(rows: list[dict], title: str) -> None:
     """Print the runs and the spread of their contact times and peak Δp."""
     print(f"\n{title}")
-    print(f"{'run':>22} {'contact starts (s)':>26} {'ends (s)':>22} {'dp_max (Pa)':>12} {'Newton':>7} {'halved':>6}")
+    print(f"{'run':>22} {'contact starts (s)':>26} {'ends (s)':>22} {'dp_max (Pa)':>12} {'Newton':>7} {'halved':>6} "
+          f"{'leak':>6}")
     for r in rows:
         print(f"{r['name']:>22} {str([round(t, 4) for t in r['contact_starts']]):>26} "
               f"{str([round(t, 4) for t in r['contact_ends']]):>22} {r['dp_max']:12.2f} {r['newton']:7.2f} "
-              f"{r['halvings']:6d}")
+              f"{r['halvings']:6d} {r['leak_peak']:6.2%}")
     n = min(len(r["contact_starts"]) for r in rows)
     for k in range(n):
         t = [r["contact_starts"][k] for r in rows]
