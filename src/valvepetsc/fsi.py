@@ -139,7 +139,14 @@ class Coupling:
         stride = 2 if self.continuous else 4
         ldofs = layout.dofs("lf", stride * np.arange(self.n_edges)[:, None] + np.arange(4), self.body)
         dofs = np.hstack([udofs, sdofs, ldofs]).astype(np.int64)
-        disabled = np.isin(udofs[:, [0, 1, 2, 3]], fluid_dirichlet)  # (ne, 4): (start, end) × c
+        # an end's multiplier of component c is dropped where that end's velocity is
+        # prescribed, except at a no-slip end (both components) of an edge whose other
+        # nodes are free: an edge leaving a wall (a clamped attachment) keeps both, so the
+        # fluid along it is held
+        fixed = np.isin(udofs, fluid_dirichlet).reshape(-1, 3, 2)  # (ne, node: start, end, mid, c)
+        rest = fixed[:, [1, 0], :] | fixed[:, [2, 2], :]
+        wall = fixed[:, :2, :].all(axis=2, keepdims=True) & ~rest.any(axis=2, keepdims=True)
+        disabled = (fixed[:, :2, :] & ~wall).reshape(-1, 4)  # (ne, 4): (start, end) × c
         # an edge shared with an earlier curve's γ^f (two leaflets touching, the fluid
         # between them squeezed out) is coupled to that curve's body only; a continuous
         # λ keeps the end it shares with an edge of its own
