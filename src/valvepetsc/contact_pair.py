@@ -242,8 +242,9 @@ class PairContactTerm:
         self.xn = np.concatenate([np.asarray(xs, dtype=np.float64)[slave],
                                   np.asarray(xm, dtype=np.float64)[master]])
         sx, mx = self.xn[:self.ms], self.xn[self.ms:]
+        chords = [np.linalg.norm(p[2::2] - p[:-2:2], axis=1).max() for p in (sx, mx)]
+        self.chord = float(chords[1])  # the master's longest edge chord at x^n
         if reach is None:
-            chords = [np.linalg.norm(p[2::2] - p[:-2:2], axis=1).max() for p in (sx, mx)]
             reach = 2.0 * max(chords)
         self.reach = float(reach)
         self.window = candidate_windows(sx, mx, self.reach)
@@ -309,10 +310,18 @@ class PairContactTerm:
 
     def state(self, x: np.ndarray):
         """(λ, δ, active) of all slave nodes at ``x``; δ = +inf where a node sees no
-        master.  Raises :class:`ContactReachError` if the contact left a window."""
+        master.  Raises :class:`ContactReachError` if the contact left a window: a node
+        whose support lies partly in zones beyond its window and which is within the
+        reach (or one master edge) of the master.  Farther away a window is only a box
+        search's choice (an inclined master's nearest edge may lie outside the box of
+        the slave's), and λ_i = 0 is the node's right answer."""
         _, _, delta, status, escaped = self._evaluate(x, np.arange(self.ms), False)
-        if escaped.any():
-            bad = np.flatnonzero(escaped)
+        bad = np.flatnonzero(escaped)
+        if bad.size:
+            p = self.positions(x)
+            near = np.linalg.norm(p[bad, None, :] - p[None, self.ms:, :], axis=2).min(axis=1)
+            bad = bad[near < max(self.reach, self.chord)]
+        if bad.size:
             raise ContactReachError(
                 f"slave node(s) {self.nodes[bad[:10]].tolist()} reach master edges beyond "
                 f"those found within reach {self.reach:.3g} at the start of the step; "

@@ -217,6 +217,31 @@ def test_contact_leaving_its_window_is_an_error():
         term.state(x)
 
 
+def test_a_far_node_outside_its_window_is_free_not_an_error():
+    """An inclined master: the box search gives the slave's first node a window without
+    the edge it faces.  Farther than reach and one master edge from the master, the node
+    sees no master (λ = 0: with a wide window its gap is d > 0); nearer, an error."""
+    t = np.linspace(1.0, 0.0, 2 * 10 + 1)
+    master = np.column_stack([2.0 * t, 1.25 * t])  # running down-left, outward normal up-left
+    n = np.array([-1.25, 2.0]) / np.hypot(1.25, 2.0)
+    s = np.linspace(0.0, 0.3, 2 * 3 + 1)
+    for d, far in ((0.3, True), (0.2, False)):
+        X = np.vstack([np.column_stack([1.0 + s, 0.625 - 0.5 * s]) + d * n, master])
+        layout = Layout({"us": 2 * len(X), "lc": len(s)}, MPI.COMM_SELF)
+        nodes = np.arange(len(X))
+        term = PairContactTerm(nodes[:len(s)], nodes[len(s):], layout, X, reach=0.1)
+        x = np.zeros(layout.size)
+        assert term._evaluate(x, np.arange(term.n), False)[4][0]  # escaped
+        if far:
+            lam, delta, active = term.state(x)
+            wide = PairContactTerm(nodes[:len(s)], nodes[len(s):], layout, X, reach=0.3)
+            assert delta[0] == np.inf and not active.any()
+            assert abs(wide.state(x)[1][0] - d) < 1e-12  # it lies d above the master
+        else:
+            with pytest.raises(ContactReachError):
+                term.state(x)
+
+
 def test_bad_pair_input_is_a_clear_error():
     m, _ = _patch_problem("B")
     with pytest.raises(MeshError, match="unknown solid boundary part 'A.top'"):
