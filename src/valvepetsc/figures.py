@@ -24,6 +24,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import matplotlib.tri as mtri  # noqa: E402
 import numpy as np  # noqa: E402
 
+from valvepetsc import post  # noqa: E402
 from valvepetsc.fem import elements  # noqa: E402
 
 
@@ -45,25 +46,6 @@ def _linear_split(mesh: dict):
                            np.column_stack([T[:, 2], E[:, 2], E[:, 1]]),
                            E])
     return pts, tris
-
-
-def _solid_outline(snap: dict) -> np.ndarray:
-    """Closed polygon of the solid's boundary (corner and mid-edge nodes) in its configuration."""
-    xs, quads = snap["xs"], snap["quads"]
-    edges = {}
-    for q in quads:
-        for a, m, b in ((q[0], q[4], q[1]), (q[1], q[5], q[2]), (q[2], q[6], q[3]), (q[3], q[7], q[0])):
-            key = (min(a, b), max(a, b))
-            edges[key] = None if key in edges else (a, m, b)
-    nxt = {a: (m, b) for a, m, b in (e for e in edges.values() if e is not None)}
-    start = next(iter(nxt))
-    loop, v = [start], start
-    while True:
-        m, v = nxt[v]
-        loop += [m, v]
-        if v == start:
-            break
-    return xs[loop]
 
 
 def _pressure_bands(snap: dict):
@@ -89,7 +71,8 @@ def fig_streamlines(snaps, window, out: Path) -> None:
         V = mtri.LinearTriInterpolator(tri, u[:, 1])(X, Y)
         ax.streamplot(X, Y, U.filled(0), V.filled(0), density=(3.0, 1.2), linewidth=0.6,
                       color=np.hypot(U, V).filled(0), cmap="viridis", arrowsize=0.6)
-        ax.fill(*_solid_outline(s).T, color="k")
+        for loop in post.solid_outlines(s["xs"], s["quads"]):
+            ax.fill(*loop.T, color="k")
         ax.set_xlim(*window)
         ax.set_ylim(y0, y1)
         ax.set_aspect("equal")
@@ -110,7 +93,8 @@ def fig_pressure(snaps, window, out: Path) -> None:
         m = s["mesh"]
         ax.triplot(mtri.Triangulation(m["points"][:, 0], m["points"][:, 1], m["triangles"]),
                    color="k", lw=0.15)
-        ax.plot(*_solid_outline(s).T, color="k", lw=1.0)
+        for loop in post.solid_outlines(s["xs"], s["quads"]):
+            ax.plot(*loop.T, color="k", lw=1.0)
         ax.set_xlim(*window)
         ax.set_ylim(m["points"][:, 1].min(), m["points"][:, 1].max())
         ax.set_aspect("equal")
@@ -147,8 +131,6 @@ def fig_multiplier(snaps, out: Path) -> None:
 def fig_interface(snaps, eta: float, out: Path) -> None:
     """Shear stress on both sides of the leaflet and the pressure jump across it, each
     from its own side's elements (P2+–P1disc allows the jumps)."""
-    from valvepetsc import post
-
     fig, axes = plt.subplots(2, 1, figsize=(6.5, 6), sharex=True)
     for s in snaps:
         if "gamma_f" not in s:
@@ -212,8 +194,6 @@ def _mesh_of(snap: dict):
 
 def mitral_study(dirs: list[Path], eta: float, height: float, period: float, out: Path) -> dict:
     """Figs. 11 and 12 and the mesh comparison of experiment 5.2 from its run folders."""
-    from valvepetsc import post
-
     out.mkdir(parents=True, exist_ok=True)
     names = [d.name.replace("mitral_", "") for d in dirs]
     hist = {n: read_history(d / "history.csv") for n, d in zip(names, dirs)}
@@ -299,6 +279,139 @@ def mitral_study(dirs: list[Path], eta: float, height: float, period: float, out
     return result
 
 
+def read_solid_series(run_dir: Path) -> tuple[np.ndarray, list[np.ndarray], np.ndarray]:
+    """The saved solid configurations of a run (``solid.xdmf``/``.h5``): times, positions
+    and velocities (each (nn, 2)) and the Q2 cells."""
+    import re
+
+    times = [float(v) for v in re.findall(r'Time Value="([^"]+)"', (run_dir / "solid.xdmf").read_text())]
+    with h5py.File(run_dir / "solid.h5", "r") as f:
+        names = sorted(f)
+        xs = [f[g]["points"][:, :2] for g in names]
+        us = [f[g]["point"]["velocity"][:, :2] for g in names]
+        cells = f[names[0]]["cells"][()]
+    return np.array(times[:len(xs)]), xs, us, cells
+
+
+def _barrier_flux(run_file: Path, ts, series, velocities) -> np.ndarray:
+    """The flux the closed valve's barrier pushes downstream at each saved configuration:
+    the slave's whole γ^s and the master's γ^s from its clamp to the edge nearest the
+    slave's γ^s end (the master's overhang beyond the contact is not part of the seal),
+    both toward +x (:func:`valvepetsc.post.swept_edges`), at tⁿ⁺¹ (the history's swept
+    flux takes γ^s at tⁿ: they differ by O(Δt))."""
+    from mpi4py import MPI
+
+    from valvepetsc import config, flow, leaflets
+
+    run = config.load(run_file)
+    base = flow.load_mesh(run, MPI.COMM_SELF)
+    meshes = [leaflets.place(sp, base, str(run_file)) for sp in run.leaflets]
+    start = np.cumsum([0] + [m.nn for m in meshes])
+    s, m = run.contact.pairs[0][:2]
+    sides = [mesh.part(sp.coupled) for mesh, sp in zip(meshes, run.leaflets)]
+    edges = [p.edges + start[i] for i, p in enumerate(sides)]
+    out = []
+    for xs, us in zip(series, velocities):
+        end = edges[s][-1, 2]  # the slave's γ^s end (its tip node)
+        near = np.argmin(np.linalg.norm(xs[edges[m]] - xs[end], axis=2).min(axis=1))
+        q = post.swept_edges(xs[edges[s]], us[edges[s]], sides[s].ccw).sum()
+        cut = slice(0, near + 1)
+        q += post.swept_edges(xs[edges[m][cut]], us[edges[m][cut]], sides[m].ccw[cut]).sum()
+        out.append(q)
+    return np.array(out)
+
+
+def bileaflet_study(run_dir: Path, run_file: Path, out: Path) -> dict:
+    """Leaflet positions, tip paths, Δp, contact force, the distance between the leaflets
+    and the leakage of a two-leaflet run (issue 13), and its acceptance measures: the depth
+    of either leaflet's boundary nodes inside the other (every saved configuration, against
+    the other's boundary polygon: independent of the contact code), λ on active nodes,
+    leakage while closed (the section's flux minus the barrier's, :func:`_barrier_flux`, at
+    the saved configurations in contact), separation after the last contact."""
+    h = read_history(run_dir / "history.csv")
+    t = h["t"]
+    snaps = [read_snapshot(p) for p in sorted((run_dir / "snapshots").glob("*.h5"))]
+    y_lo, y_hi = (f(snaps[0]["mesh"]["points"][:, 1]) for f in (np.min, np.max))
+    height = y_hi - y_lo
+    ts, series, velocities, cells = read_solid_series(run_dir)
+    row = np.searchsorted(t, ts - 1e-9)  # the history's row of each saved configuration
+    barrier = _barrier_flux(run_file, ts, series, velocities)
+    depth, dist = [], []
+    for xs in series:
+        a, b = post.solid_outlines(xs, cells)
+        depth.append(max(post.depth_inside(a, b).max(), post.depth_inside(b, a).max()))
+        seg0, seg1 = b[:-1], b[1:]
+        d = seg1 - seg0
+        s = np.clip(np.einsum("nkd,kd->nk", a[:, None] - seg0, d) / np.einsum("kd,kd->k", d, d), 0, 1)
+        dist.append(np.linalg.norm(a[:, None] - seg0 - s[..., None] * d, axis=2).min())
+    depth, dist = np.array(depth), np.array(dist)
+    closed = h["pair_active"] > 0
+    shut = closed[row]
+    leak_q = (h["q_section"][row] - barrier)[shut]
+    leak = np.abs(leak_q) / np.maximum(np.abs(h["q_in"][row][shut]), 1e-300)
+    last = t[closed][-1] if closed.any() else np.nan
+    after = ts > last
+    res = {"contact_first": float(t[closed][0]) if closed.any() else None, "contact_last": float(last),
+           "depth_inside_max_over_H": float(depth.max() / height),
+           "slave_gap_min_over_H": float(np.nanmin(h["pair_gap_min"]) / height),
+           "lambda_min_active": float(np.nanmin(h["pair_lambda_min"][closed])) if closed.any() else None,
+           "leak_over_inflow_closed_mean": float(leak.mean()) if shut.any() else None,
+           "leak_over_inflow_closed_max": float(leak.max()) if shut.any() else None,
+           "leak_closed_over_peak_inflow_max": float(np.abs(leak_q).max() / np.abs(h["q_in"]).max())
+           if shut.any() else None,
+           "leak_closed_over_peak_inflow_mean": float(np.abs(leak_q).mean() / np.abs(h["q_in"]).max())
+           if shut.any() else None, "closed_configurations": int(shut.sum()),
+           "distance_after_last_contact_min": float(dist[after].min()) if after.any() else None,
+           "distance_end": float(dist[-1]), "dp_max": float(np.nanmax(h["dp"])),
+           "steps": int(len(t)), "halved_steps": int(np.sum(h["dt"][:-1] < 0.999 * np.median(h["dt"])))}
+
+    fig, axes = plt.subplots(len(snaps), 1, figsize=(7, 1.3 * len(snaps)), sharex=True, squeeze=False)
+    for ax, sn in zip(axes[:, 0], snaps):
+        for k, loop in enumerate(post.solid_outlines(sn["xs"], sn["quads"])):
+            ax.fill(*(loop * 100).T, color=("C0", "C3")[k % 2])
+        ax.axhline(y_lo * 100, color="k", lw=1)
+        ax.axhline(y_hi * 100, color="k", lw=1)
+        ax.set_xlim(4, 12)
+        ax.set_aspect("equal")
+        ax.set_ylabel(f"t = {sn['t']:.2f}", fontsize=8)
+    axes[-1, 0].set_xlabel("x (cm); anterior blue, posterior red")
+    fig.tight_layout()
+    fig.savefig(out / "bileaflet_positions.png", dpi=150)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(7, 3))
+    for sfx, name, c in (("", "anterior", "C0"), ("_1", "posterior", "C3")):
+        ax.plot(h["tip_x" + sfx] * 100, h["tip_y" + sfx] * 100, color=c, lw=1, label=f"{name} tip")
+        on = closed
+        ax.plot(h["tip_x" + sfx][on] * 100, h["tip_y" + sfx][on] * 100, ".", color=c, ms=2)
+    ax.set_xlabel("x (cm)")
+    ax.set_ylabel("y (cm)")
+    ax.set_aspect("equal")
+    ax.legend(fontsize=8, title="dots: in contact", title_fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / "bileaflet_tip_paths.png", dpi=150)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(4, 1, figsize=(7, 9), sharex=True)
+    axes[0].plot(t, h["dp"])
+    axes[0].set_ylabel("Δp (Pa)")
+    axes[1].plot(t, h["pair_force"])
+    axes[1].set_ylabel("contact force Σλ (Pa)")
+    axes[2].semilogy(ts, np.maximum(dist, 1e-9) * 1e3, label="distance between the leaflets")
+    axes[2].set_ylabel("mm")
+    axes[2].legend(fontsize=8)
+    axes[3].semilogy(ts[shut], np.abs(leak_q) / np.abs(h["q_in"]).max(), ".", ms=3)
+    axes[3].set_ylabel("|leak| / peak inflow, closed")
+    axes[3].set_xlabel("t (s)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / "bileaflet_history.png", dpi=150)
+    plt.close(fig)
+    return res
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run_dir", type=Path)
@@ -307,7 +420,18 @@ def main(argv=None) -> int:
     ap.add_argument("--release", type=float, nargs="*", default=(0.1165, 0.1175, 0.1185, 0.12))
     ap.add_argument("--mitral", type=Path, nargs="*", help="5.2 study: run folders coarse … fine")
     ap.add_argument("--eta", type=float, default=4e-3, help="dynamic viscosity (Pa s), Table 2")
+    ap.add_argument("--bileaflet", type=Path, metavar="RUN_FILE",
+                    help="two-leaflet figures and measures of the run of RUN_FILE (issue 13)")
     a = ap.parse_args(argv)
+    if a.bileaflet:
+        out = a.run_dir / "figures"
+        out.mkdir(parents=True, exist_ok=True)
+        res = bileaflet_study(a.run_dir, a.bileaflet, out)
+        from valvepetsc.io import write_json
+
+        write_json(out / "bileaflet.json", res)
+        print(json.dumps(res, indent=1))
+        return 0
     if a.mitral:
         res = mitral_study([a.run_dir, *a.mitral], eta=a.eta, height=0.01, period=1.0,
                            out=a.run_dir.parent / "mitral_figures")

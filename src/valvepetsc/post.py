@@ -134,3 +134,56 @@ def interface_stress(mesh: TriMesh, u: np.ndarray, p: np.ndarray, vertices: np.n
         s0 += length
         out["x"].append(x)
     return {k: np.concatenate(v) for k, v in out.items()}
+
+
+def solid_outlines(xs: np.ndarray, quads: np.ndarray) -> list[np.ndarray]:
+    """The boundary of each solid body (each connected set of Q2 ``quads``, in node order) as a
+    closed polygon through its corner and mid-edge nodes, counter-clockwise: (k + 1, 2) with the
+    first point repeated."""
+    count: dict = {}
+    for q in quads:
+        for a, m, b in ((q[0], q[4], q[1]), (q[1], q[5], q[2]), (q[2], q[6], q[3]), (q[3], q[7], q[0])):
+            key = (min(a, b), max(a, b))
+            count[key] = None if key in count else (a, m, b)
+    nxt = {a: (m, b) for a, m, b in (e for e in count.values() if e is not None)}
+    loops = []
+    while nxt:
+        start = min(nxt)
+        loop, v = [start], start
+        while True:
+            m, v = nxt.pop(v)
+            loop += [m, v]
+            if v == start:
+                break
+        loops.append(loop)
+    loops.sort(key=min)
+    return [xs[loop] for loop in loops]
+
+
+def depth_inside(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Distance of each point (n, 2) inside the closed ``polygon`` (k + 1, 2) to its boundary,
+    0 for points outside (even–odd rule; the polygon's straight sides through the nodes)."""
+    a, b = polygon[:-1][None], polygon[1:][None]  # (1, k, 2)
+    p = points[:, None, :]
+    crosses = (a[..., 1] > p[..., 1]) != (b[..., 1] > p[..., 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_at = a[..., 0] + (p[..., 1] - a[..., 1]) * (b[..., 0] - a[..., 0]) / (b[..., 1] - a[..., 1])
+    inside = np.count_nonzero(crosses & (p[..., 0] < x_at), axis=1) % 2 == 1
+    d = b - a
+    s = np.clip(np.einsum("nkd,nkd->nk", p - a, d) / np.maximum(np.einsum("nkd,nkd->nk", d, d), 1e-300), 0, 1)
+    dist = np.linalg.norm(p - a - s[..., None] * d, axis=2).min(axis=1)
+    return np.where(inside, dist, 0.0)
+
+
+def swept_edges(x: np.ndarray, u: np.ndarray, ccw: np.ndarray) -> np.ndarray:
+    """∫ u·ν ds over each quadratic edge (ne,) of a solid's boundary chain: nodes ``x``, velocities
+    ``u`` (ne, 3, 2), ``ccw`` where the chain runs counter-clockwise round the solid; ν the
+    normal of the whole chain that points toward +x on average (downstream: the flux the
+    moving boundary pushes toward a section beyond it)."""
+    s, w = quadrature.gauss_line(3)
+    N, dN = line.tabulate(s)
+    right = line.right_normals(line.tangents(dN, x))  # outward where ccw
+    n_ds = np.where(ccw[:, None, None], -right, right)  # into the solid
+    if np.einsum("q,eq->", w, n_ds[..., 0]) < 0:
+        n_ds = -n_ds
+    return np.einsum("q,eqd,eqd->e", w, np.einsum("qa,ead->eqd", N, u), n_ds)

@@ -11,7 +11,6 @@ import numpy as np
 
 from valvepetsc import post
 from valvepetsc.config import Run
-from valvepetsc.fem import line, quadrature
 from valvepetsc.leaflets import Body
 from valvepetsc.mesh import TriMesh
 
@@ -39,7 +38,9 @@ def step_row(cfg: Run, base: TriMesh, bodies: Sequence[Body], mesh: TriMesh, x: 
     """The history row of one step solved on ``mesh`` (the system ``sy``, Newton's
     solution ``x``, the solid at tⁿ ``xs_old`` and tⁿ⁺¹ ``xs``): per leaflet (suffix
     ``_i`` for leaflet i ≥ 1) its tip, contact, force, section flux and leakage (the
-    section ``post.flux_x[i]`` downstream of it), muscle; Δp and the inflow."""
+    section ``post.flux_x[i]`` downstream of it, or the last one, shared: the leakage is
+    the section's flux minus the flux swept by all the leaflets it serves), muscle; Δp
+    and the inflow."""
     u, p = sy.fluid.velocity(x), sy.fluid.pressure(x)
     lo, hi = base.points.min(axis=0), base.points.max(axis=0)
     pr = cfg.probes
@@ -49,6 +50,10 @@ def step_row(cfg: Run, base: TriMesh, bodies: Sequence[Body], mesh: TriMesh, x: 
     centre = mesh.cell_coords()[:, :3].mean(axis=1)
     sections = cfg.post.flux_x
     chords = {ch.body: ch for ch in sy.chords}
+    # leaflet i's section: its own, else the last one (several leaflets across one section,
+    # a bileaflet valve), whose leakage subtracts the swept flux of every leaflet it serves
+    serves = [min(i, len(sections) - 1) for i in range(len(bodies))]
+    swept_by = [swept(b, b.velocity(sy.layout, x), xs_old[b.nodes]) for b in bodies]
     for i, b in enumerate(bodies):
         r = {"tip_x": float(xs[b.nodes][b.tip, 0]), "tip_y": float(xs[b.nodes][b.tip, 1])}
         if sy.contacts:
@@ -62,9 +67,9 @@ def step_row(cfg: Run, base: TriMesh, bodies: Sequence[Body], mesh: TriMesh, x: 
         r["F_x"], r["F_y"] = float(force[0]), float(force[1])
         near = np.linalg.norm(centre - xs[b.nodes][b.tip], axis=1) < 0.1 * (hi[1] - lo[1])
         r["p_tip_min"] = float(p[near, 0].min()) if near.any() else float("nan")
-        r["q_section"] = post.flux_x(mesh, u, sections[i], lo[1], hi[1]) if i < len(sections) else float("nan")
-        r["q_swept"] = swept(b, b.velocity(sy.layout, x), xs_old[b.nodes])
-        r["leak"] = r["q_section"] - r["q_swept"]
+        r["q_section"] = post.flux_x(mesh, u, sections[serves[i]], lo[1], hi[1]) if sections else float("nan")
+        r["q_swept"] = swept_by[i]
+        r["leak"] = r["q_section"] - sum(w for w, k in zip(swept_by, serves) if k == serves[i])
         r.update(chords[i].state(x) if i in chords else NO_MUSCLE)
         q.update({k if i == 0 else f"{k}_{i}": v for k, v in r.items()})
     for k, pt in enumerate(sy.pairs):  # leaflet–leaflet contacts: active slave nodes, λ, gap
@@ -77,18 +82,14 @@ def step_row(cfg: Run, base: TriMesh, bodies: Sequence[Body], mesh: TriMesh, x: 
     return q
 
 def swept(body: Body, us: np.ndarray, xs: np.ndarray) -> float:
-    """∫_γs u_s·n ds with n into the solid (the volume rate the coupled side pushes), on
-    γ^s at tⁿ (``xs``): where the step's coupling ties u_f to u_s, since γ^f is cut
-    there.  On γ^s at tⁿ⁺¹ the same integral differs by O(Δt); near the 5.1 release
-    (fast rotation) by 1.7 % of the inflow while the fluid flux through γ^f matched the
-    section flux to 1e-4 (measured): an artefact of the time level, not a leak."""
+    """∫_γs u_s·ν ds, ν the normal of γ^s toward +x (the volume rate the coupled side pushes
+    toward a section downstream, whichever side of the leaflet is coupled), on γ^s at tⁿ
+    (``xs``): where the step's coupling ties u_f to u_s, since γ^f is cut there.  On γ^s at
+    tⁿ⁺¹ the same integral differs by O(Δt); near the 5.1 release (fast rotation) by 1.7 %
+    of the inflow while the fluid flux through γ^f matched the section flux to 1e-4
+    (measured): an artefact of the time level, not a leak."""
     part = body.mesh.part(body.spec.coupled)
-    s, w = quadrature.gauss_line(3)
-    N, dN = line.tabulate(s)
-    right = line.right_normals(line.tangents(dN, xs[part.edges]))  # outward where ccw
-    n_ds = np.where(part.ccw[:, None, None], -right, right)
-    v = np.einsum("qa,ead->eqd", N, us[part.edges])
-    return float(np.einsum("q,eqd,eqd->", w, v, n_ds))
+    return float(post.swept_edges(xs[part.edges], us[part.edges], part.ccw).sum())
 
 
 def summary(rows: list[dict], wall: float, dt: float) -> dict:

@@ -1,0 +1,48 @@
+"""Post-processing of leaflets (issue 13): the swept flux of a coupled side oriented
+downstream whichever side is coupled, the outlines of several bodies, the depth of points
+inside a body — each against an exact value."""
+
+import numpy as np
+import pytest
+
+from valvepetsc import post
+from valvepetsc.solidmesh import from_quads, strip
+
+L, T, V = 0.7, 0.05, 0.3
+
+
+def _leaflet():
+    """A vertical strip x ∈ [0, T], y ∈ [0, L], slightly bent so the edges are curved."""
+    m = strip((0.0, 0.0), (0.0, L), T, 6, 2, side="right")
+    X = m.X.copy()
+    X[:, 0] += 0.05 * np.sin(np.pi * X[:, 1] / L)
+    return from_quads(X, m.quads, {n: p.nodes for n, p in m.parts.items()})
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_swept_flux_points_downstream_on_either_side(side):
+    """A leaflet translating with u = (V, 0) pushes V·L toward +x through either long side;
+    u = (0, V) pushes nothing."""
+    m = _leaflet()
+    part = m.part(side)
+    x = m.X[part.edges]
+    for u, expect in (((V, 0.0), V * L), ((0.0, V), 0.0)):
+        us = np.broadcast_to(np.array(u), x.shape)
+        assert abs(post.swept_edges(x, us, part.ccw).sum() - expect) < 1e-12
+
+
+def test_outlines_and_depth_inside():
+    """Two bodies give two closed outlines (shoelace area = the strip's, straight edges), a
+    point inside one is as deep as its distance to the nearest side, outside 0."""
+    a = strip((0.0, 0.0), (1.0, 0.0), T, 4, 2, side="left")
+    b = strip((0.0, 0.2), (1.0, 0.2), T, 3, 2, side="left")
+    X = np.vstack([a.X, b.X])
+    loops = post.solid_outlines(X, np.vstack([a.quads, b.quads + a.nn]))
+    assert len(loops) == 2
+    for loop, y0 in zip(loops, (0.0, 0.2)):
+        assert np.array_equal(loop[0], loop[-1])
+        area = 0.5 * np.sum(loop[:-1, 0] * loop[1:, 1] - loop[1:, 0] * loop[:-1, 1])
+        assert abs(area - T) < 1e-14  # counter-clockwise
+        assert abs(loop[:, 1].min() - y0) < 1e-15
+    d = post.depth_inside(np.array([[0.3, 0.01], [0.5, 0.03], [0.5, 0.06], [0.3, 0.21]]), loops[0])
+    assert np.allclose(d, [0.01, 0.02, 0.0, 0.0], atol=1e-15)
