@@ -87,7 +87,11 @@ two-leaflets: install       ## two leaflets in series in 5.1's channel, one cycl
 curved-leaflet: install     ## a pre-curved leaflet in 5.1's channel, one cycle (issue 12)
 	$(PY) -m valvepetsc run runs/curved_leaflet.toml $(ARGS)
 
-.PHONY: bileaflet-symmetric mirror-adapt
+.PHONY: bileaflet bileaflet-symmetric mirror-adapt
+bileaflet: install          ## asymmetric bileaflet mitral valve under 5.2's pulse, one cycle, then its figures (issue 13)
+	$(PY) -m valvepetsc run runs/bileaflet_mitral.toml $(ARGS)
+	$(PY) -m valvepetsc.figures out/bileaflet_mitral --bileaflet runs/bileaflet_mitral.toml
+
 bileaflet-symmetric: install ## 5.1 mirrored: two leaflets closing on each other, one cycle (issue 13)
 	$(PY) -m valvepetsc run runs/bileaflet_symmetric.toml $(ARGS)
 

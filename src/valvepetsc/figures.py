@@ -338,13 +338,14 @@ def bileaflet_study(run_dir: Path, run_file: Path, out: Path) -> dict:
     barrier = _barrier_flux(run_file, ts, series, velocities)
     depth, dist = [], []
     for xs in series:
-        a, b = post.solid_outlines(xs, cells)
-        depth.append(max(post.depth_inside(a, b).max(), post.depth_inside(b, a).max()))
+        a, b = post.solid_outlines(xs, cells, samples=8)  # the quadratic edges to ~1e-3 of their sag
+        na, nb = (o[:-1] for o in post.solid_outlines(xs, cells))  # the boundary nodes
+        depth.append((post.depth_inside(na, b).max(), post.depth_inside(nb, a).max()))
         seg0, seg1 = b[:-1], b[1:]
         d = seg1 - seg0
         s = np.clip(np.einsum("nkd,kd->nk", a[:, None] - seg0, d) / np.einsum("kd,kd->k", d, d), 0, 1)
         dist.append(np.linalg.norm(a[:, None] - seg0 - s[..., None] * d, axis=2).min())
-    depth, dist = np.array(depth), np.array(dist)
+    depth, dist = np.array(depth).reshape(-1, 2), np.array(dist)
     closed = h["pair_active"] > 0
     shut = closed[row]
     leak_q = (h["q_section"][row] - barrier)[shut]
@@ -352,7 +353,7 @@ def bileaflet_study(run_dir: Path, run_file: Path, out: Path) -> dict:
     last = t[closed][-1] if closed.any() else np.nan
     after = ts > last
     res = {"contact_first": float(t[closed][0]) if closed.any() else None, "contact_last": float(last),
-           "depth_inside_max_over_H": float(depth.max() / height),
+           "depth_inside_max_over_H": (depth.max(axis=0) / height).tolist(),  # leaflet 0's nodes, 1's
            "slave_gap_min_over_H": float(np.nanmin(h["pair_gap_min"]) / height),
            "lambda_min_active": float(np.nanmin(h["pair_lambda_min"][closed])) if closed.any() else None,
            "leak_over_inflow_closed_mean": float(leak.mean()) if shut.any() else None,

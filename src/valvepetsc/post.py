@@ -136,10 +136,10 @@ def interface_stress(mesh: TriMesh, u: np.ndarray, p: np.ndarray, vertices: np.n
     return {k: np.concatenate(v) for k, v in out.items()}
 
 
-def solid_outlines(xs: np.ndarray, quads: np.ndarray) -> list[np.ndarray]:
+def solid_outlines(xs: np.ndarray, quads: np.ndarray, samples: int = 1) -> list[np.ndarray]:
     """The boundary of each solid body (each connected set of Q2 ``quads``, in node order) as a
-    closed polygon through its corner and mid-edge nodes, counter-clockwise: (k + 1, 2) with the
-    first point repeated."""
+    closed polygon, counter-clockwise, the first point repeated: through its corner and
+    mid-edge nodes (``samples`` = 1), or through 2 ``samples`` points of each quadratic edge."""
     count: dict = {}
     for q in quads:
         for a, m, b in ((q[0], q[4], q[1]), (q[1], q[5], q[2]), (q[2], q[6], q[3]), (q[3], q[7], q[0])):
@@ -157,7 +157,13 @@ def solid_outlines(xs: np.ndarray, quads: np.ndarray) -> list[np.ndarray]:
                 break
         loops.append(loop)
     loops.sort(key=min)
-    return [xs[loop] for loop in loops]
+    N = line.tabulate(np.arange(2 * samples) / (2 * samples))[0]  # (2 samples, 3)
+    out = []
+    for loop in loops:
+        e = xs[np.array(loop)[np.arange(0, len(loop) - 1, 2)[:, None] + np.arange(3)]]  # (ne, 3, 2)
+        pts = np.einsum("sa,ead->esd", N, e).reshape(-1, 2)
+        out.append(np.vstack([pts, pts[:1]]))
+    return out
 
 
 def depth_inside(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
