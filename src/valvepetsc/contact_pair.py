@@ -176,6 +176,22 @@ def candidate_windows(slave: np.ndarray, master: np.ndarray, reach: float) -> np
                     np.ascontiguousarray(elo), np.ascontiguousarray(ehi), axis)
 
 
+def signed_distance(points: np.ndarray, master: np.ndarray, samples: int = 32) -> np.ndarray:
+    """Signed distance (n,) of ``points`` to the master chain's quadratic edges (node
+    positions ``master`` (mm, 2)), > 0 on the side of its outward normal (the tangent turned
+    clockwise), from the nearest of ``samples`` points per edge; +inf where that is a chain
+    end (beyond the master, no side)."""
+    N, dN = q2.edge_tabulate(np.linspace(0.0, 1.0, samples))
+    e = master[2 * np.arange((len(master) - 1) // 2)[:, None] + np.arange(3)]
+    q = np.einsum("sa,ead->esd", N, e).reshape(-1, 2)
+    t = np.einsum("sa,ead->esd", dN, e).reshape(-1, 2)
+    r = points[:, None, :] - q[None]
+    k = np.argmin(np.einsum("nkd,nkd->nk", r, r), axis=1)
+    rk, tk = r[np.arange(len(points)), k], t[k]
+    d = np.linalg.norm(rk, axis=1) * np.sign(rk[:, 0] * tk[:, 1] - rk[:, 1] * tk[:, 0])
+    return np.where((k == 0) | (k == len(q) - 1), np.inf, d)
+
+
 def tributary_lengths(slave: np.ndarray, quadrature: int = 3) -> np.ndarray:
     """w_i = ∫ Φ_i ds (ms,) of the piecewise-linear Φ_i on the slave chain at ``slave``."""
     s, w = gauss_line(quadrature)
@@ -242,9 +258,8 @@ class PairContactTerm:
         self.xn = np.concatenate([np.asarray(xs, dtype=np.float64)[slave],
                                   np.asarray(xm, dtype=np.float64)[master]])
         sx, mx = self.xn[:self.ms], self.xn[self.ms:]
-        chords = [np.linalg.norm(p[2::2] - p[:-2:2], axis=1).max() for p in (sx, mx)]
-        self.chord = float(chords[1])  # the master's longest edge chord at x^n
         if reach is None:
+            chords = [np.linalg.norm(p[2::2] - p[:-2:2], axis=1).max() for p in (sx, mx)]
             reach = 2.0 * max(chords)
         self.reach = float(reach)
         self.window = candidate_windows(sx, mx, self.reach)
@@ -311,16 +326,16 @@ class PairContactTerm:
     def state(self, x: np.ndarray):
         """(λ, δ, active) of all slave nodes at ``x``; δ = +inf where a node sees no
         master.  Raises :class:`ContactReachError` if the contact left a window: a node
-        whose support lies partly in zones beyond its window and which is within the
-        reach (or one master edge) of the master.  Farther away a window is only a box
-        search's choice (an inclined master's nearest edge may lie outside the box of
-        the slave's), and λ_i = 0 is the node's right answer."""
+        whose support lies partly in zones beyond its window and which is inside the
+        master there (:func:`signed_distance` < 0).  Outside the master, λ_i = 0 is the
+        node's right answer whatever edge it faces: a window is only a box search's choice
+        at xⁿ (an inclined master's nearest edge may lie outside the boxes of the slave's
+        edges), and the next step searches again from here."""
         _, _, delta, status, escaped = self._evaluate(x, np.arange(self.ms), False)
         bad = np.flatnonzero(escaped)
         if bad.size:
             p = self.positions(x)
-            near = np.linalg.norm(p[bad, None, :] - p[None, self.ms:, :], axis=2).min(axis=1)
-            bad = bad[near < max(self.reach, self.chord)]
+            bad = bad[signed_distance(p[bad], p[self.ms:]) < 0.0]
         if bad.size:
             raise ContactReachError(
                 f"slave node(s) {self.nodes[bad[:10]].tolist()} reach master edges beyond "

@@ -293,7 +293,7 @@ def read_solid_series(run_dir: Path) -> tuple[np.ndarray, list[np.ndarray], np.n
     return np.array(times[:len(xs)]), xs, us, cells
 
 
-def _barrier_flux(run_file: Path, ts, series, velocities) -> np.ndarray:
+def barrier_flux(run_file: Path, series, velocities) -> np.ndarray:
     """The flux the closed valve's barrier pushes downstream at each saved configuration:
     the slave's whole γ^s and the master's γ^s from its clamp to the edge nearest the
     slave's γ^s end (the master's overhang beyond the contact is not part of the seal),
@@ -326,7 +326,7 @@ def bileaflet_study(run_dir: Path, run_file: Path, out: Path) -> dict:
     and the leakage of a two-leaflet run (issue 13), and its acceptance measures: the depth
     of either leaflet's boundary nodes inside the other (every saved configuration, against
     the other's boundary polygon: independent of the contact code), λ on active nodes,
-    leakage while closed (the section's flux minus the barrier's, :func:`_barrier_flux`, at
+    leakage while closed (the section's flux minus the barrier's, :func:`barrier_flux`, at
     the saved configurations in contact), separation after the last contact."""
     h = read_history(run_dir / "history.csv")
     t = h["t"]
@@ -335,7 +335,7 @@ def bileaflet_study(run_dir: Path, run_file: Path, out: Path) -> dict:
     height = y_hi - y_lo
     ts, series, velocities, cells = read_solid_series(run_dir)
     row = np.searchsorted(t, ts - 1e-9)  # the history's row of each saved configuration
-    barrier = _barrier_flux(run_file, ts, series, velocities)
+    barrier = barrier_flux(run_file, series, velocities)
     depth, dist = [], []
     for xs in series:
         a, b = post.solid_outlines(xs, cells, samples=8)  # the quadratic edges to ~1e-3 of their sag
@@ -375,14 +375,14 @@ def bileaflet_study(run_dir: Path, run_file: Path, out: Path) -> dict:
         ax.set_xlim(4, 12)
         ax.set_aspect("equal")
         ax.set_ylabel(f"t = {sn['t']:.2f}", fontsize=8)
-    axes[-1, 0].set_xlabel("x (cm); anterior blue, posterior red")
+    axes[-1, 0].set_xlabel("x (cm); leaflet 0 blue, leaflet 1 red")
     fig.tight_layout()
     fig.savefig(out / "bileaflet_positions.png", dpi=150)
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(7, 3))
-    for sfx, name, c in (("", "anterior", "C0"), ("_1", "posterior", "C3")):
-        ax.plot(h["tip_x" + sfx] * 100, h["tip_y" + sfx] * 100, color=c, lw=1, label=f"{name} tip")
+    for sfx, name, c in (("", "leaflet 0", "C0"), ("_1", "leaflet 1", "C3")):
+        ax.plot(h["tip_x" + sfx] * 100, h["tip_y" + sfx] * 100, color=c, lw=1, label=f"{name}'s tip")
         on = closed
         ax.plot(h["tip_x" + sfx][on] * 100, h["tip_y" + sfx][on] * 100, ".", color=c, ms=2)
     ax.set_xlabel("x (cm)")

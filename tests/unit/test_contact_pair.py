@@ -10,7 +10,7 @@ import pytest
 from mpi4py import MPI
 
 from valvepetsc.contact_pair import (GAPS, ContactReachError, PairContactTerm,
-                                     candidate_windows, ccw_chain)
+                                     candidate_windows, ccw_chain, signed_distance)
 from valvepetsc.fem import q2
 from valvepetsc.layout import Layout
 from valvepetsc.mesh import MeshError
@@ -217,29 +217,35 @@ def test_contact_leaving_its_window_is_an_error():
         term.state(x)
 
 
-def test_a_far_node_outside_its_window_is_free_not_an_error():
+def test_a_node_outside_its_window_but_outside_the_master_is_free():
     """An inclined master: the box search gives the slave's first node a window without
-    the edge it faces.  Farther than reach and one master edge from the master, the node
-    sees no master (λ = 0: with a wide window its gap is d > 0); nearer, an error."""
+    the edge it faces.  Outside the master the node sees no master, λ = 0 (with a wide
+    window its gap is d > 0); inside it is an error (the test above)."""
     t = np.linspace(1.0, 0.0, 2 * 10 + 1)
     master = np.column_stack([2.0 * t, 1.25 * t])  # running down-left, outward normal up-left
     n = np.array([-1.25, 2.0]) / np.hypot(1.25, 2.0)
     s = np.linspace(0.0, 0.3, 2 * 3 + 1)
-    for d, far in ((0.3, True), (0.2, False)):
+    for d in (0.3, 0.2):
         X = np.vstack([np.column_stack([1.0 + s, 0.625 - 0.5 * s]) + d * n, master])
         layout = Layout({"us": 2 * len(X), "lc": len(s)}, MPI.COMM_SELF)
         nodes = np.arange(len(X))
         term = PairContactTerm(nodes[:len(s)], nodes[len(s):], layout, X, reach=0.1)
         x = np.zeros(layout.size)
         assert term._evaluate(x, np.arange(term.n), False)[4][0]  # escaped
-        if far:
-            lam, delta, active = term.state(x)
-            wide = PairContactTerm(nodes[:len(s)], nodes[len(s):], layout, X, reach=0.3)
-            assert delta[0] == np.inf and not active.any()
-            assert abs(wide.state(x)[1][0] - d) < 1e-12  # it lies d above the master
-        else:
-            with pytest.raises(ContactReachError):
-                term.state(x)
+        lam, delta, active = term.state(x)
+        assert delta[0] == np.inf and not active[0]
+        wide = PairContactTerm(nodes[:len(s)], nodes[len(s):], layout, X, reach=0.5)
+        assert abs(wide.state(x)[1][0] - d) < 1e-12  # it lies d off the master
+
+
+def test_signed_distance_to_a_master_chain():
+    """Against a circle's arc (quadratic edges through its nodes: the distance to the
+    quadratic, within its error of the circle's)."""
+    th = np.linspace(0.0, np.pi, 2 * 16 + 1)
+    master = np.column_stack([np.cos(th), np.sin(th)])  # counter-clockwise: outward normal out
+    p = np.array([[0.0, 1.2], [0.0, 0.6], [0.3 * np.sqrt(2), 0.3 * np.sqrt(2)], [1.5, -0.5]])
+    d = signed_distance(p, master, samples=400)
+    assert np.allclose(d[:3], [0.2, -0.4, -0.4], atol=1e-4) and d[3] == np.inf
 
 
 def test_bad_pair_input_is_a_clear_error():

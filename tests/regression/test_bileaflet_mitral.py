@@ -1,0 +1,50 @@
+"""The asymmetric bileaflet mitral valve, short (issue 13, acceptance 2, 3 and 5 in brief):
+runs/bileaflet_mitral.toml to t = 0.14 s with Δt = 2 ms, over its closing — the posterior's
+tip lands on the anterior's downstream face (node to segment: away from the anterior's
+ends), no posterior node inside the anterior, λ ≥ 0 on active nodes, and the valve holds:
+the flux through the section minus what the barrier (the posterior and the anterior up to
+the contact) pushes is small (the full cycle and its figures: ``make bileaflet``)."""
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from valvepetsc import config, figures
+from valvepetsc.timestepping import FSISimulation
+
+RUN = Path("runs/bileaflet_mitral.toml")
+H_F = 0.02  # the channel's height
+
+
+@pytest.fixture(scope="module")
+def closing(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("bileaflet_mitral")
+    run = config.load(RUN)
+    run = replace(run, mesh=replace(run.mesh, file=tmp / "m.msh"), output=tmp / "out", snapshots=(),
+                  time=replace(run.time, dt=2e-3, t_end=0.14, save_every=1))
+    rows = FSISimulation(run, MPI.COMM_SELF, verbose=False).run()
+    return run, {k: np.array([r[k] for r in rows], float) for k in rows[0]}, tmp / "out"
+
+
+def test_the_posterior_tip_closes_on_the_anterior_face(closing):
+    run, h, _ = closing
+    on = h["pair_active"] > 0
+    assert 0.1 <= h["t"][on][0] <= 0.12 and on[-5:].all()  # measured from 0.110 s
+    assert np.nanmin(h["pair_gap_min"]) >= -1e-6 * H_F
+    assert np.all(h["pair_lambda_min"][on] >= 0.0)
+    # node to segment: the posterior's tip is well inside the anterior's span (its tip
+    # 5.5 cm, its annulus 8 cm), not at an end
+    assert np.all((h["tip_x"][on] > 0.062) & (h["tip_x"][on] < 0.075))
+
+
+def test_the_closed_valve_holds(closing):
+    run, h, out = closing
+    ts, xs, us, _ = figures.read_solid_series(out)
+    row = np.searchsorted(h["t"], ts - 1e-9)
+    shut = h["pair_active"][row] > 0
+    leak = (h["q_section"][row] - figures.barrier_flux(RUN, xs, us))[shut]
+    assert shut.sum() >= 5
+    assert np.abs(leak).max() <= 0.05 * np.abs(h["q_in"]).max()
