@@ -327,7 +327,9 @@ def bileaflet_study(run_dir: Path, run_file: Path, out: Path) -> dict:
     of either leaflet's boundary nodes inside the other (every saved configuration, against
     the other's boundary polygon: independent of the contact code), λ on active nodes,
     leakage while closed (the section's flux minus the barrier's, :func:`barrier_flux`, at
-    the saved configurations in contact), separation after the last contact."""
+    the saved configurations in contact; against the instantaneous inflow, which is small
+    once closed, and against the peak inflow before the first contact), separation after
+    the last contact."""
     h = read_history(run_dir / "history.csv")
     t = h["t"]
     snaps = [read_snapshot(p) for p in sorted((run_dir / "snapshots").glob("*.h5"))]
@@ -351,6 +353,8 @@ def bileaflet_study(run_dir: Path, run_file: Path, out: Path) -> dict:
     leak_q = (h["q_section"][row] - barrier)[shut]
     leak = np.abs(leak_q) / np.maximum(np.abs(h["q_in"][row][shut]), 1e-300)
     last = t[closed][-1] if closed.any() else np.nan
+    # the inflow the valve closes against: its peak before the first contact
+    q_peak = np.abs(h["q_in"][:np.argmax(closed)]).max() if closed.any() else np.abs(h["q_in"]).max()
     after = ts > last
     res = {"contact_first": float(t[closed][0]) if closed.any() else None, "contact_last": float(last),
            "depth_inside_max_over_H": (depth.max(axis=0) / height).tolist(),  # leaflet 0's nodes, 1's
@@ -358,10 +362,8 @@ def bileaflet_study(run_dir: Path, run_file: Path, out: Path) -> dict:
            "lambda_min_active": float(np.nanmin(h["pair_lambda_min"][closed])) if closed.any() else None,
            "leak_over_inflow_closed_mean": float(leak.mean()) if shut.any() else None,
            "leak_over_inflow_closed_max": float(leak.max()) if shut.any() else None,
-           "leak_closed_over_peak_inflow_max": float(np.abs(leak_q).max() / np.abs(h["q_in"]).max())
-           if shut.any() else None,
-           "leak_closed_over_peak_inflow_mean": float(np.abs(leak_q).mean() / np.abs(h["q_in"]).max())
-           if shut.any() else None, "closed_configurations": int(shut.sum()),
+           "leak_closed_over_peak_inflow_max": float(np.abs(leak_q).max() / q_peak) if shut.any() else None,
+           "leak_closed_over_peak_inflow_mean": float(np.abs(leak_q).mean() / q_peak) if shut.any() else None, "closed_configurations": int(shut.sum()),
            "distance_after_last_contact_min": float(dist[after].min()) if after.any() else None,
            "distance_end": float(dist[-1]), "dp_max": float(np.nanmax(h["dp"])),
            "steps": int(len(t)), "halved_steps": int(np.sum(h["dt"][:-1] < 0.999 * np.median(h["dt"])))}
@@ -402,8 +404,8 @@ def bileaflet_study(run_dir: Path, run_file: Path, out: Path) -> dict:
     axes[2].semilogy(ts, np.maximum(dist, 1e-9) * 1e3, label="distance between the leaflets")
     axes[2].set_ylabel("mm")
     axes[2].legend(fontsize=8)
-    axes[3].semilogy(ts[shut], np.abs(leak_q) / np.abs(h["q_in"]).max(), ".", ms=3)
-    axes[3].set_ylabel("|leak| / peak inflow, closed")
+    axes[3].semilogy(ts[shut], np.abs(leak_q) / q_peak, ".", ms=3)
+    axes[3].set_ylabel("|leak| / peak inflow\nbefore closing, closed")
     axes[3].set_xlabel("t (s)")
     for ax in axes:
         ax.grid(alpha=0.3)

@@ -3,7 +3,8 @@ runs/bileaflet_mitral.toml to t = 0.14 s with Δt = 2 ms, over its closing — t
 tip lands on the anterior's downstream face (node to segment: away from the anterior's
 ends), no posterior node inside the anterior, λ ≥ 0 on active nodes, and the valve holds:
 the flux through the section minus what the barrier (the posterior and the anterior up to
-the contact) pushes is small (the full cycle and its figures: ``make bileaflet``)."""
+the contact) pushes stays below a regression bound (the full cycle and its figures:
+``make bileaflet``)."""
 
 from dataclasses import replace
 from pathlib import Path
@@ -17,6 +18,9 @@ from valvepetsc.timestepping import FSISimulation
 
 RUN = Path("runs/bileaflet_mitral.toml")
 H_F = 0.02  # the channel's height
+#: a regression bound, not the acceptance's 1 %: measured 3.5e-2 here (Δt = 2 ms), 1.7e-2 over
+#: the full cycle at Δt = 1 ms (README, "The asymmetric bileaflet mitral valve")
+LEAK_BOUND = 0.05
 
 
 @pytest.fixture(scope="module")
@@ -32,6 +36,8 @@ def closing(tmp_path_factory):
 def test_the_posterior_tip_closes_on_the_anterior_face(closing):
     run, h, _ = closing
     on = h["pair_active"] > 0
+    print(f"contact from {h['t'][on][0]:.3f} s, posterior gap >= {np.nanmin(h['pair_gap_min']):.2e} m, "
+          f"lambda >= {np.nanmin(h['pair_lambda_min'][on]):.3g} Pa, tip x {h['tip_x'][on].min():.4f}..{h['tip_x'][on].max():.4f}")
     assert 0.1 <= h["t"][on][0] <= 0.12 and on[-5:].all()  # measured from 0.110 s
     assert np.nanmin(h["pair_gap_min"]) >= -1e-6 * H_F
     assert np.all(h["pair_lambda_min"][on] >= 0.0)
@@ -46,5 +52,7 @@ def test_the_closed_valve_holds(closing):
     row = np.searchsorted(h["t"], ts - 1e-9)
     shut = h["pair_active"][row] > 0
     leak = (h["q_section"][row] - figures.barrier_flux(RUN, xs, us))[shut]
+    ratio = np.abs(leak) / np.abs(h["q_in"]).max()  # the peak inflow: before closing, here
+    print(f"closed at {shut.sum()} saved steps: |leak| / peak inflow max {ratio.max():.2e}, mean {ratio.mean():.2e}")
     assert shut.sum() >= 5
-    assert np.abs(leak).max() <= 0.05 * np.abs(h["q_in"]).max()
+    assert ratio.max() <= LEAK_BOUND
