@@ -333,7 +333,9 @@ def bileaflet_study(run_dir: Path, run_file: Path, out: Path) -> dict:
     h = read_history(run_dir / "history.csv")
     t = h["t"]
     snaps = [read_snapshot(p) for p in sorted((run_dir / "snapshots").glob("*.h5"))]
-    y_lo, y_hi = (f(snaps[0]["mesh"]["points"][:, 1]) for f in (np.min, np.max))
+    with h5py.File(run_dir / "fluid.h5", "r") as f:
+        y = f[sorted(f)[0]]["points"][:, 1]
+    y_lo, y_hi = y.min(), y.max()
     height = y_hi - y_lo
     ts, series, velocities, cells = read_solid_series(run_dir)
     row = np.searchsorted(t, ts - 1e-9)  # the history's row of each saved configuration
@@ -368,7 +370,8 @@ def bileaflet_study(run_dir: Path, run_file: Path, out: Path) -> dict:
            "distance_end": float(dist[-1]), "dp_max": float(np.nanmax(h["dp"])),
            "steps": int(len(t)), "halved_steps": int(np.sum(h["dt"][:-1] < 0.999 * np.median(h["dt"])))}
 
-    fig, axes = plt.subplots(len(snaps), 1, figsize=(7, 1.3 * len(snaps)), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(max(len(snaps), 1), 1, figsize=(7, 1.3 * max(len(snaps), 1)), sharex=True,
+                             squeeze=False)
     for ax, sn in zip(axes[:, 0], snaps):
         for k, loop in enumerate(post.solid_outlines(sn["xs"], sn["quads"])):
             ax.fill(*(loop * 100).T, color=("C0", "C3")[k % 2])

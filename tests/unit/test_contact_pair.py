@@ -238,6 +238,24 @@ def test_a_node_outside_its_window_but_outside_the_master_is_free():
         assert abs(wide.state(x)[1][0] - d) < 1e-12  # it lies d off the master
 
 
+@pytest.mark.parametrize("gap", GAPS)
+def test_a_master_folded_round_its_tip_gives_the_near_face(gap):
+    """The master chain runs round a thin body's tip (top face, tip, bottom face): a slave
+    below the bottom face lies in a zone of both faces; its gap is to the bottom one
+    (0.02), not through the body to the top one (−0.07)."""
+    top = np.column_stack([np.linspace(1.0, 0.0, 11), np.full(11, 0.05)])
+    tip = np.array([[0.0, 0.025], [0.0, 0.0]])
+    bottom = np.column_stack([np.linspace(0.0, 1.0, 11), np.zeros(11)])[1:]
+    master = np.vstack([top, tip, bottom])
+    slave = np.column_stack([np.linspace(0.4, 0.2, 5), np.full(5, -0.02)])  # a body below
+    X = np.vstack([slave, master])
+    layout = Layout({"us": 2 * len(X), "lc": len(slave)}, MPI.COMM_SELF)
+    nodes = np.arange(len(X))
+    term = PairContactTerm(nodes[:5], nodes[5:], layout, X, reach=1.0, gap=gap)
+    lam, delta, active = term.state(np.zeros(layout.size))
+    assert np.allclose(delta, 0.02, atol=1e-14) and not active.any()
+
+
 def test_signed_distance_to_a_master_chain():
     """Against a circle's arc (quadratic edges through its nodes: the distance to the
     quadratic, within its error of the circle's)."""

@@ -151,16 +151,38 @@ def _corners(pts, ms, k0, k1, lo, hi, tb, dtb, jac):
 @njit(cache=True)
 def _zone(pts, ms, k0, k1, nem, tb, px, py, tol):
     """Master edge j ∈ [k0 − 1, k1] whose zone holds p (k0 − 1: before the window, k1:
-    after it).  ``tol`` (a length) widens the zones at the master chain's two ends."""
+    after it).  ``tol`` (a length) widens the zones at the master chain's two ends.  Where
+    the window folds back (both faces of a thin body round its tip) several zones hold p:
+    the one whose edge is nearest p (measured: a node 1 mm off one face of a 0.5 mm leaflet
+    got the far face's zone, gap −1.3 mm, and Newton cycled)."""
+    best, bestd = -2, np.inf
+    before = True  # p lies on the far side of the previous corner's normal line
     for k in range(k0, k1 + 1):
         s = (px - pts[ms + 2 * k, 0]) * tb[k - k0, 0] + (py - pts[ms + 2 * k, 1]) * tb[k - k0, 1]
         if k == 0:
             s += tol
         if k == nem:
             s -= tol
-        if s < 0.0:
-            return k - 1
-    return k1
+        if s < 0.0 and before:
+            d = _distance(pts, ms, k - 1, nem, px, py)
+            if best == -2 or d < bestd:
+                best, bestd = k - 1, d
+        before = s >= 0.0
+    if before:
+        d = _distance(pts, ms, k1, nem, px, py)
+        if best == -2 or d < bestd:
+            best = k1
+    return best
+
+
+@njit(cache=True)
+def _distance(pts, ms, j, nem, px, py):
+    """Distance from p to master edge j's quadratic (inf beyond the chain's ends)."""
+    if j < 0 or j >= nem:
+        return np.inf
+    eta = _closest(pts, ms + 2 * j, px, py)
+    x, y, _, _ = _point(pts, ms + 2 * j, eta)
+    return np.sqrt((px - x) ** 2 + (py - y) ** 2)
 
 
 @njit(cache=True)
