@@ -71,6 +71,11 @@ class Numbering:
         return self.r1 - self.r0
 
     @property
+    def whole(self) -> bool:
+        """Whether this rank owns every row (serial): rows are then the layout's order."""
+        return self.r0 == 0 and self.r1 == len(self.perm)
+
+    @property
     def owned(self) -> np.ndarray:
         """The layout dofs of the owned rows, in row order."""
         return self.order[self.r0:self.r1]
@@ -78,11 +83,15 @@ class Numbering:
     def mine(self, dofs: np.ndarray) -> np.ndarray:
         """Whether each of ``dofs`` (−1: unused) is owned here."""
         d = np.asarray(dofs)
+        if self.whole:
+            return d >= 0
         return (d >= 0) & (self.owner[np.maximum(d, 0)] == self.rank)
 
     def rows(self, dofs: np.ndarray) -> np.ndarray:
         """Local row of each of ``dofs`` owned here, −1 elsewhere."""
         d = np.asarray(dofs)
+        if self.whole:
+            return np.where(d >= 0, d, -1)
         return np.where(self.mine(d), self.perm[np.maximum(d, 0)] - self.r0, -1)
 
 
@@ -94,6 +103,9 @@ def number(n: int, dofs_list: Sequence[np.ndarray], ranks: Sequence[np.ndarray],
     ranks of the leading terms (e.g. the fluid cells'); the other terms' elements are
     ranked from their dofs.
     """
+    if size == 1:  # one rank owns everything, in layout order
+        rows = np.arange(n)
+        return Numbering(np.zeros(n, dtype=np.int64), rows, rows, rank, 0, n)
     none = size  # not yet placed
     owner = np.full(n, none, dtype=np.int64)
     for dofs, r in zip(dofs_list, ranks):

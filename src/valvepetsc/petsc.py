@@ -167,7 +167,7 @@ class CondensedSolver:
     def apply(self, pc, r, y) -> None:
         s, f = self.system, self._factors
         if self._gather_r is None:
-            self._gather_r = Gather(r, self.numbering.perm)
+            self._gather_r = Gather(r, None if self.numbering.whole else self.numbering.perm)
         rf = self._gather_r(r)
         rhs = rf[s.keep[s.r0:s.r1]]
         self._asm.condensed_rhs(rf, s.cdofs, s.local, f.Minv, f.Aol, s.crows, rhs)
@@ -175,7 +175,7 @@ class CondensedSolver:
         self.ksp.solve(self.rhs, self.sol)
         yf = np.zeros(self.layout.size)
         yf[s.keep] = self._gather_y(self.sol)
-        out = yf[self.numbering.owned]
+        out = yf if self.numbering.whole else yf[self.numbering.owned]
         self._asm.recover_local(rf, yf, s.cdofs, s.local, f.Minv, f.Alo, s.cfrows, out)
         y.setArray(out)
 
@@ -206,15 +206,20 @@ class Gather:
     the vector's row ``perm[i]``, default ``i``: a numbering's layout order).  Collective."""
 
     def __init__(self, vec: PETSc.Vec, perm: np.ndarray | None = None):
-        self._scatter, self._full = PETSc.Scatter.toAll(vec)
+        # one rank holds the whole vector: no scatter
+        self._scatter, self._full = PETSc.Scatter.toAll(vec) if vec.comm.size > 1 else (None, None)
         self._perm = perm
 
     def __call__(self, vec: PETSc.Vec) -> np.ndarray:
-        self._scatter.scatter(vec, self._full, addv=PETSc.InsertMode.INSERT_VALUES,
-                              mode=PETSc.ScatterMode.FORWARD)
-        full = self._full.getArray(readonly=True)
+        if self._scatter is None:
+            full = vec.getArray(readonly=True)
+        else:
+            self._scatter.scatter(vec, self._full, addv=PETSc.InsertMode.INSERT_VALUES,
+                                  mode=PETSc.ScatterMode.FORWARD)
+            full = self._full.getArray(readonly=True)
         return full.copy() if self._perm is None else full[self._perm]
 
     def destroy(self) -> None:
-        self._scatter.destroy()
-        self._full.destroy()
+        if self._scatter is not None:
+            self._scatter.destroy()
+            self._full.destroy()
