@@ -36,7 +36,7 @@ def event_time(names):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", default="coarse,medium,fine")
-    args = ap.parse_args()
+    args, _ = ap.parse_known_args()  # the rest: PETSc options (petsc4py.init)
     PETSc.Log.begin()
     comm = MPI.COMM_WORLD
     run = config.load("runs/dfg_2d1.toml")

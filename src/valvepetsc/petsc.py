@@ -15,6 +15,7 @@ from typing import Iterator, Mapping
 from petsc4py import PETSc
 
 import numpy as np
+from numba import njit
 
 DEFAULTS = MappingProxyType(
     {
@@ -92,19 +93,11 @@ class CSRMatrix:
             self._parts = [(slice(None), np.zeros(len(pattern.indices)))]
             csr = (pattern.indptr, pattern.indices, self._parts[0][1])
         else:
-            cols = pattern.indices
-            row = np.repeat(np.arange(nloc), np.diff(pattern.indptr))
-            diag = (cols >= pattern.r0) & (cols < pattern.r1)
-            csr = []
-            self._parts = []
-            for sel, shift in ((diag, pattern.r0), (~diag, 0)):
-                at = np.flatnonzero(sel)
-                ptr = np.zeros(nloc + 1, dtype=I)
-                np.cumsum(np.bincount(row[at], minlength=nloc), out=ptr[1:])
-                values = np.zeros(len(at))
-                self._parts.append((at, values))
-                csr.append((ptr, (cols[at] - shift).astype(I), values))
-            csr = tuple(csr)
+            parts = _split_rows(np.asarray(pattern.indptr, dtype=np.int64),
+                                np.asarray(pattern.indices, dtype=np.int64), pattern.r0, pattern.r1)
+            self._parts = [(at, np.zeros(len(at))) for _, _, at in parts]
+            csr = tuple((ptr.astype(I), cols.astype(I), values)
+                        for (ptr, cols, _), (_, values) in zip(parts, self._parts))
         self._csr = csr  # PETSc keeps pointers into these arrays
         self.mat = PETSc.Mat().createAIJWithArrays(sizes, csr, comm=comm)
         self.mat.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
@@ -114,6 +107,35 @@ class CSRMatrix:
         for at, values in self._parts:
             values[:] = data[at]
         self.mat.assemble()
+
+
+@njit(cache=True)
+def _split_rows(indptr, indices, r0, r1):
+    """The owned rows' CSR apart into the diagonal block (columns in ``[r0, r1)``, shifted
+    by ``r0``) and the rest: per block (indptr, columns, positions in the whole CSR)."""
+    n = indptr.size - 1
+    dptr = np.zeros(n + 1, dtype=np.int64)
+    optr = np.zeros(n + 1, dtype=np.int64)
+    for i in range(n):
+        d = 0
+        for k in range(indptr[i], indptr[i + 1]):
+            if r0 <= indices[k] < r1:
+                d += 1
+        dptr[i + 1] = dptr[i] + d
+        optr[i + 1] = optr[i] + (indptr[i + 1] - indptr[i] - d)
+    dcols, dat = np.empty(dptr[n], dtype=np.int64), np.empty(dptr[n], dtype=np.int64)
+    ocols, oat = np.empty(optr[n], dtype=np.int64), np.empty(optr[n], dtype=np.int64)
+    for i in range(n):
+        a, b = dptr[i], optr[i]
+        for k in range(indptr[i], indptr[i + 1]):
+            c = indices[k]
+            if r0 <= c < r1:
+                dcols[a], dat[a] = c - r0, k
+                a += 1
+            else:
+                ocols[b], oat[b] = c, k
+                b += 1
+    return (dptr, dcols, dat), (optr, ocols, oat)
 
 
 class CondensedSolver:
