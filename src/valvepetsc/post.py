@@ -7,7 +7,7 @@ from typing import Callable
 
 import numpy as np
 
-from valvepetsc.cutcell.locate import Locator
+from valvepetsc.cutcell.locate import Locator, cell_boxes
 from valvepetsc.fem import elements, line, quadrature
 from valvepetsc.mesh import TriMesh
 
@@ -46,15 +46,23 @@ def locate(mesh: TriMesh, points: np.ndarray, tol: float = 1e-10) -> tuple[np.nd
     Raises ``ValueError`` for a point outside the mesh.
     """
     points = np.asarray(points, dtype=float).reshape(-1, 2)
-    cells, ref, found = _locator(mesh).locate(points, tol)
+    coords, boxes, pad = _boxes(mesh)
+    lo, hi = points.min(axis=0) - pad, points.max(axis=0) + pad
+    # only the cells whose boxes meet the points' box are indexed: a few points per step
+    # (probes, a section) need no index of the whole mesh
+    near = np.flatnonzero((boxes[:, 0] <= hi[0]) & (boxes[:, 2] >= lo[0]) & (boxes[:, 1] <= hi[1])
+                          & (boxes[:, 3] >= lo[1]))
+    cells, ref, found = Locator(coords[near]).locate(points, tol)
     if not np.all(found):
         raise ValueError(f"point {points[~found][0].tolist()} is not inside the mesh")
-    return cells, ref
+    return near[cells], ref
 
 
 @lru_cache(maxsize=4)
-def _locator(mesh: TriMesh) -> Locator:
-    return Locator(mesh.cell_coords())
+def _boxes(mesh: TriMesh) -> tuple[np.ndarray, np.ndarray, float]:
+    """The mesh's P2 cell coordinates, their boxes and a margin (1e-9 of the mesh's size)."""
+    coords = np.ascontiguousarray(mesh.cell_coords())
+    return coords, cell_boxes(coords), 1e-9 * float(np.ptp(mesh.points, axis=0).max())
 
 
 def velocity_at(mesh: TriMesh, u: np.ndarray, points: np.ndarray) -> np.ndarray:
