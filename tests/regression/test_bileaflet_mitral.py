@@ -18,7 +18,7 @@ from valvepetsc.timestepping import FSISimulation
 
 RUN = Path("runs/bileaflet_mitral.toml")
 H_F = 0.02  # the channel's height
-#: a regression bound, not the acceptance's 1 %: measured 3.5e-2 here (Δt = 2 ms), 1.7e-2 over
+#: a regression bound, not the acceptance's 1 %: measured 3.5e-2 here (Δt = 2 ms), 1.9e-2 over
 #: the full cycle at Δt = 1 ms (README, "The asymmetric bileaflet mitral valve")
 LEAK_BOUND = 0.05
 
@@ -38,7 +38,7 @@ def test_the_posterior_tip_closes_on_the_anterior_face(closing):
     on = h["pair_active"] > 0
     print(f"contact from {h['t'][on][0]:.3f} s, posterior gap >= {np.nanmin(h['pair_gap_min']):.2e} m, "
           f"lambda >= {np.nanmin(h['pair_lambda_min'][on]):.3g} Pa, tip x {h['tip_x'][on].min():.4f}..{h['tip_x'][on].max():.4f}")
-    assert 0.1 <= h["t"][on][0] <= 0.12 and on[-5:].all()  # measured from 0.110 s
+    assert 0.1 <= h["t"][on][0] <= 0.12 and on[-5:].all()  # measured from 0.106 s
     assert np.nanmin(h["pair_gap_min"]) >= -1e-6 * H_F
     assert np.all(h["pair_lambda_min"][on] >= 0.0)
     # node to segment: the posterior's tip is well inside the anterior's span (its tip
