@@ -10,7 +10,7 @@ import pytest
 from mpi4py import MPI
 
 from valvepetsc.contact_pair import (GAPS, ContactReachError, PairContactTerm,
-                                     candidate_windows, ccw_chain)
+                                     candidate_windows, ccw_chain, signed_distance)
 from valvepetsc.fem import q2
 from valvepetsc.layout import Layout
 from valvepetsc.mesh import MeshError
@@ -215,6 +215,55 @@ def test_contact_leaving_its_window_is_an_error():
     x[0:2 * len(slave):2] = -0.4  # the slave slides 2 master edges to the left
     with pytest.raises(ContactReachError, match="larger reach"):
         term.state(x)
+
+
+def test_a_node_outside_its_window_but_outside_the_master_is_free():
+    """An inclined master: the box search gives the slave's first node a window without
+    the edge it faces.  Outside the master the node sees no master, λ = 0 (with a wide
+    window its gap is d > 0); inside it is an error (the test above)."""
+    t = np.linspace(1.0, 0.0, 2 * 10 + 1)
+    master = np.column_stack([2.0 * t, 1.25 * t])  # running down-left, outward normal up-left
+    n = np.array([-1.25, 2.0]) / np.hypot(1.25, 2.0)
+    s = np.linspace(0.0, 0.3, 2 * 3 + 1)
+    for d in (0.3, 0.2):
+        X = np.vstack([np.column_stack([1.0 + s, 0.625 - 0.5 * s]) + d * n, master])
+        layout = Layout({"us": 2 * len(X), "lc": len(s)}, MPI.COMM_SELF)
+        nodes = np.arange(len(X))
+        term = PairContactTerm(nodes[:len(s)], nodes[len(s):], layout, X, reach=0.1)
+        x = np.zeros(layout.size)
+        assert term._evaluate(x, np.arange(term.n), False)[4][0]  # escaped
+        lam, delta, active = term.state(x)
+        assert delta[0] == np.inf and not active[0]
+        wide = PairContactTerm(nodes[:len(s)], nodes[len(s):], layout, X, reach=0.5)
+        assert abs(wide.state(x)[1][0] - d) < 1e-12  # it lies d off the master
+
+
+@pytest.mark.parametrize("gap", GAPS)
+def test_a_master_folded_round_its_tip_gives_the_near_face(gap):
+    """The master chain runs round a thin body's tip (top face, tip, bottom face): a slave
+    below the bottom face lies in a zone of both faces; its gap is to the bottom one
+    (0.02), not through the body to the top one (−0.07)."""
+    top = np.column_stack([np.linspace(1.0, 0.0, 11), np.full(11, 0.05)])
+    tip = np.array([[0.0, 0.025], [0.0, 0.0]])
+    bottom = np.column_stack([np.linspace(0.0, 1.0, 11), np.zeros(11)])[1:]
+    master = np.vstack([top, tip, bottom])
+    slave = np.column_stack([np.linspace(0.4, 0.2, 5), np.full(5, -0.02)])  # a body below
+    X = np.vstack([slave, master])
+    layout = Layout({"us": 2 * len(X), "lc": len(slave)}, MPI.COMM_SELF)
+    nodes = np.arange(len(X))
+    term = PairContactTerm(nodes[:5], nodes[5:], layout, X, reach=1.0, gap=gap)
+    lam, delta, active = term.state(np.zeros(layout.size))
+    assert np.allclose(delta, 0.02, atol=1e-14) and not active.any()
+
+
+def test_signed_distance_to_a_master_chain():
+    """Against a circle's arc (quadratic edges through its nodes: the distance to the
+    quadratic, within its error of the circle's)."""
+    th = np.linspace(0.0, np.pi, 2 * 16 + 1)
+    master = np.column_stack([np.cos(th), np.sin(th)])  # counter-clockwise: outward normal out
+    p = np.array([[0.0, 1.2], [0.0, 0.6], [0.3 * np.sqrt(2), 0.3 * np.sqrt(2)], [1.5, -0.5]])
+    d = signed_distance(p, master, samples=400)
+    assert np.allclose(d[:3], [0.2, -0.4, -0.4], atol=1e-4) and d[3] == np.inf
 
 
 def test_bad_pair_input_is_a_clear_error():
