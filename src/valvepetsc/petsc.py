@@ -15,6 +15,7 @@ from typing import Iterator, Mapping
 from petsc4py import PETSc
 
 import numpy as np
+from numba import njit
 
 DEFAULTS = MappingProxyType(
     {
@@ -92,19 +93,11 @@ class CSRMatrix:
             self._parts = [(slice(None), np.zeros(len(pattern.indices)))]
             csr = (pattern.indptr, pattern.indices, self._parts[0][1])
         else:
-            cols = pattern.indices
-            row = np.repeat(np.arange(nloc), np.diff(pattern.indptr))
-            diag = (cols >= pattern.r0) & (cols < pattern.r1)
-            csr = []
-            self._parts = []
-            for sel, shift in ((diag, pattern.r0), (~diag, 0)):
-                at = np.flatnonzero(sel)
-                ptr = np.zeros(nloc + 1, dtype=I)
-                np.cumsum(np.bincount(row[at], minlength=nloc), out=ptr[1:])
-                values = np.zeros(len(at))
-                self._parts.append((at, values))
-                csr.append((ptr, (cols[at] - shift).astype(I), values))
-            csr = tuple(csr)
+            parts = _split_rows(np.asarray(pattern.indptr, dtype=np.int64),
+                                np.asarray(pattern.indices, dtype=np.int64), pattern.r0, pattern.r1)
+            self._parts = [(at, np.zeros(len(at))) for _, _, at in parts]
+            csr = tuple((ptr.astype(I), cols.astype(I), values)
+                        for (ptr, cols, _), (_, values) in zip(parts, self._parts))
         self._csr = csr  # PETSc keeps pointers into these arrays
         self.mat = PETSc.Mat().createAIJWithArrays(sizes, csr, comm=comm)
         self.mat.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
@@ -114,6 +107,35 @@ class CSRMatrix:
         for at, values in self._parts:
             values[:] = data[at]
         self.mat.assemble()
+
+
+@njit(cache=True)
+def _split_rows(indptr, indices, r0, r1):
+    """The owned rows' CSR apart into the diagonal block (columns in ``[r0, r1)``, shifted
+    by ``r0``) and the rest: per block (indptr, columns, positions in the whole CSR)."""
+    n = indptr.size - 1
+    dptr = np.zeros(n + 1, dtype=np.int64)
+    optr = np.zeros(n + 1, dtype=np.int64)
+    for i in range(n):
+        d = 0
+        for k in range(indptr[i], indptr[i + 1]):
+            if r0 <= indices[k] < r1:
+                d += 1
+        dptr[i + 1] = dptr[i] + d
+        optr[i + 1] = optr[i] + (indptr[i + 1] - indptr[i] - d)
+    dcols, dat = np.empty(dptr[n], dtype=np.int64), np.empty(dptr[n], dtype=np.int64)
+    ocols, oat = np.empty(optr[n], dtype=np.int64), np.empty(optr[n], dtype=np.int64)
+    for i in range(n):
+        a, b = dptr[i], optr[i]
+        for k in range(indptr[i], indptr[i + 1]):
+            c = indices[k]
+            if r0 <= c < r1:
+                dcols[a], dat[a] = c - r0, k
+                a += 1
+            else:
+                ocols[b], oat[b] = c, k
+                b += 1
+    return (dptr, dcols, dat), (optr, ocols, oat)
 
 
 class CondensedSolver:
@@ -167,7 +189,7 @@ class CondensedSolver:
     def apply(self, pc, r, y) -> None:
         s, f = self.system, self._factors
         if self._gather_r is None:
-            self._gather_r = Gather(r, self.numbering.perm)
+            self._gather_r = Gather(r, None if self.numbering.whole else self.numbering.perm)
         rf = self._gather_r(r)
         rhs = rf[s.keep[s.r0:s.r1]]
         self._asm.condensed_rhs(rf, s.cdofs, s.local, f.Minv, f.Aol, s.crows, rhs)
@@ -175,7 +197,7 @@ class CondensedSolver:
         self.ksp.solve(self.rhs, self.sol)
         yf = np.zeros(self.layout.size)
         yf[s.keep] = self._gather_y(self.sol)
-        out = yf[self.numbering.owned]
+        out = yf if self.numbering.whole else yf[self.numbering.owned]
         self._asm.recover_local(rf, yf, s.cdofs, s.local, f.Minv, f.Alo, s.cfrows, out)
         y.setArray(out)
 
@@ -206,15 +228,20 @@ class Gather:
     the vector's row ``perm[i]``, default ``i``: a numbering's layout order).  Collective."""
 
     def __init__(self, vec: PETSc.Vec, perm: np.ndarray | None = None):
-        self._scatter, self._full = PETSc.Scatter.toAll(vec)
+        # one rank holds the whole vector: no scatter
+        self._scatter, self._full = PETSc.Scatter.toAll(vec) if vec.comm.size > 1 else (None, None)
         self._perm = perm
 
     def __call__(self, vec: PETSc.Vec) -> np.ndarray:
-        self._scatter.scatter(vec, self._full, addv=PETSc.InsertMode.INSERT_VALUES,
-                              mode=PETSc.ScatterMode.FORWARD)
-        full = self._full.getArray(readonly=True)
+        if self._scatter is None:
+            full = vec.getArray(readonly=True)
+        else:
+            self._scatter.scatter(vec, self._full, addv=PETSc.InsertMode.INSERT_VALUES,
+                                  mode=PETSc.ScatterMode.FORWARD)
+            full = self._full.getArray(readonly=True)
         return full.copy() if self._perm is None else full[self._perm]
 
     def destroy(self) -> None:
-        self._scatter.destroy()
-        self._full.destroy()
+        if self._scatter is not None:
+            self._scatter.destroy()
+            self._full.destroy()
