@@ -36,6 +36,8 @@ from valvepetsc.numbering import number
 
 # what an evaluation of the residual alone (or of the matrix alone) passes to scatter
 _NO_DATA, _NO_SLOTS, _NO_A, _NO_B = np.zeros(0), np.zeros((0, 0, 0), np.int32), np.zeros((0, 0, 0)), np.zeros((0, 0))
+#: elements per call of a term's kernel in a Jacobian evaluation (their matrices stay in cache)
+CHUNK = 512
 
 
 class Term(Protocol):
@@ -565,14 +567,19 @@ class Assembler:
         fixed[self.dirichlet.dofs] = True
         for ti, (term, cells, rows, slots, frows) in enumerate(zip(self.terms, p.cells, p.rows, p.slots,
                                                                    system.frows)):
-            if not len(cells):
-                continue
-            A, b = term.element_arrays(x, cells)
-            scatter(_NO_DATA, F, frows, _NO_SLOTS, _NO_A, b)
-            if ti == system.term and k:
-                d = self._dofs[ti][cells]
-                condense(A, system.which, system.local, fixed[np.maximum(d, 0)] & (d >= 0), Minv, Alo, Aol)
-            scatter(data, _NO_DATA, rows, slots, A, _NO_B)
+            # in chunks of elements, so that the element matrices are condensed and
+            # scattered while in cache (one array for all of them made the assembly
+            # memory-bound: 59 MB per Jacobian at 460k unknowns)
+            for c0 in range(0, len(cells), CHUNK):
+                c1 = min(c0 + CHUNK, len(cells))
+                A, b = term.element_arrays(x, cells[c0:c1])
+                scatter(_NO_DATA, F, frows[c0:c1], _NO_SLOTS, _NO_A, b)
+                if ti == system.term and k:
+                    w0, w1 = np.searchsorted(system.which, (c0, c1))
+                    d = self._dofs[ti][cells[c0:c1]]
+                    condense(A, system.which[w0:w1] - c0, system.local, fixed[np.maximum(d, 0)] & (d >= 0),
+                             Minv[w0:w1], Alo[w0:w1], Aol[w0:w1])
+                scatter(data, _NO_DATA, rows[c0:c1], slots[c0:c1], A, _NO_B)
         self._dirichlet_rows(F, x)
         _replace_rows(data, p.indptr, p.diag, system.bc_rows)
         return F, Jacobian(data, Minv, Alo, Aol)
