@@ -400,7 +400,8 @@ class System:
     numbering; ``frows`` (per term, for the pattern's cells) the owned rows of the
     numbering of each dof, for the residual.  Condensed elements: ``term`` (index), ``which``
     (positions in that term's pattern cells), ``cdofs`` (k, nd) their layout dofs,
-    ``crows`` / ``cfrows`` their owned system / numbering rows.  ``structure`` is what it was
+    ``crows`` / ``cfrows`` their owned system / numbering rows, ``cfixed`` (per pattern cell of
+    that term, per dof) whether the dof is a Dirichlet one.  ``structure`` is what it was
     built from (:meth:`Assembler.structure`).
     """
 
@@ -418,6 +419,7 @@ class System:
     crows: np.ndarray
     cfrows: np.ndarray
     bc_rows: np.ndarray  # owned system rows of the Dirichlet dofs
+    cfixed: np.ndarray
 
     @property
     def n(self) -> int:
@@ -547,13 +549,18 @@ class Assembler:
             which = np.flatnonzero(np.isin(cells[ti], elems))
             cdofs = np.ascontiguousarray(self._dofs[ti][cells[ti][which]])
             crows, cfrows = pattern.rows[ti][which], frows[ti][which]
+            fixed = np.zeros(n, dtype=bool)
+            fixed[self.dirichlet.dofs] = True
+            d = self._dofs[ti][cells[ti]]
+            cfixed = fixed[np.maximum(d, 0)] & (d >= 0)
         else:
             which = np.zeros(0, np.int64)
             cdofs = crows = cfrows = np.zeros((0, 1), np.int64)
+            cfixed = np.zeros((0, 1), dtype=bool)
         bc = index[self.dirichlet.dofs]
         bc_rows = bc[(bc >= q0) & (bc < q1)] - q0
         return System(self.structure(condense), keep, index, q0, q1, pattern, frows, ti, local,
-                      which, cdofs, crows, cfrows, bc_rows)
+                      which, cdofs, crows, cfrows, bc_rows, cfixed)
 
     def evaluate(self, x: np.ndarray, system: System) -> tuple[np.ndarray, Jacobian]:
         """Owned residual F(x) and the (condensed) Jacobian at the full state ``x``."""
@@ -563,8 +570,6 @@ class Assembler:
         nl, nd = len(system.local), system.cdofs.shape[1]
         k = len(system.which)
         Minv, Alo, Aol = np.empty((k, nl, nl)), np.empty((k, nl, nd)), np.empty((k, nd, nl))
-        fixed = np.zeros(self.layout.size, dtype=bool)
-        fixed[self.dirichlet.dofs] = True
         for ti, (term, cells, rows, slots, frows) in enumerate(zip(self.terms, p.cells, p.rows, p.slots,
                                                                    system.frows)):
             # in chunks of elements, so that the element matrices are condensed and
@@ -576,8 +581,7 @@ class Assembler:
                 scatter(_NO_DATA, F, frows[c0:c1], _NO_SLOTS, _NO_A, b)
                 if ti == system.term and k:
                     w0, w1 = np.searchsorted(system.which, (c0, c1))
-                    d = self._dofs[ti][cells[c0:c1]]
-                    condense(A, system.which[w0:w1] - c0, system.local, fixed[np.maximum(d, 0)] & (d >= 0),
+                    condense(A, system.which[w0:w1] - c0, system.local, system.cfixed[c0:c1],
                              Minv[w0:w1], Alo[w0:w1], Aol[w0:w1])
                 scatter(data, _NO_DATA, rows[c0:c1], slots[c0:c1], A, _NO_B)
         self._dirichlet_rows(F, x)

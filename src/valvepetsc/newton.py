@@ -133,8 +133,7 @@ class _Context:
                  sigma: float):
         self.assembler, self.system = assembler, system
         self.set_jacobian = set_jacobian
-        num = assembler.numbering
-        self.gather = vp.Gather(X, None if num.whole else num.perm)
+        self.gather = vp.Gather(X, assembler.numbering.perm)
         self.test, self.theta, self.sigma = test, theta, sigma
         self.state = [assembler.layout.field_slice(f) for f in STATE_FIELDS]
         self.x_cached = self.jac = None

@@ -189,7 +189,7 @@ class CondensedSolver:
     def apply(self, pc, r, y) -> None:
         s, f = self.system, self._factors
         if self._gather_r is None:
-            self._gather_r = Gather(r, None if self.numbering.whole else self.numbering.perm)
+            self._gather_r = Gather(r, self.numbering.perm)
         rf = self._gather_r(r)
         rhs = rf[s.keep[s.r0:s.r1]]
         self._asm.condensed_rhs(rf, s.cdofs, s.local, f.Minv, f.Aol, s.crows, rhs)
@@ -197,7 +197,7 @@ class CondensedSolver:
         self.ksp.solve(self.rhs, self.sol)
         yf = np.zeros(self.layout.size)
         yf[s.keep] = self._gather_y(self.sol)
-        out = yf if self.numbering.whole else yf[self.numbering.owned]
+        out = yf[self.numbering.owned]
         self._asm.recover_local(rf, yf, s.cdofs, s.local, f.Minv, f.Alo, s.cfrows, out)
         y.setArray(out)
 

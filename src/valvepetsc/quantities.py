@@ -81,6 +81,7 @@ def step_row(cfg: Run, base: TriMesh, bodies: Sequence[Body], mesh: TriMesh, x: 
         q.update({c if k == 0 else f"{c}_{k}": v for c, v in r.items()})
     return q
 
+
 def swept(body: Body, us: np.ndarray, xs: np.ndarray) -> float:
     """∫_γs u_s·ν ds, ν the normal of γ^s toward +x (the volume rate the coupled side pushes
     toward a section downstream, whichever side of the leaflet is coupled), on γ^s at tⁿ
