@@ -141,6 +141,10 @@ class FSISimulation:
         self.base = load_mesh(run, comm)
         try:
             self.wall = wall_body(self.base, run.contact.wall) if run.contact.wall else None
+            if self.wall:  # the wall's edges as intervals along it, for the film rule
+                self.wall_tangent = np.array([self.wall.normal[1], -self.wall.normal[0]])
+                e = self.base.points[self.base.edges[self.base.boundary_edges(run.contact.wall)]] @ self.wall_tangent
+                self.wall_edges = (e.min(axis=1), e.max(axis=1))
             for bc in run.bcs:
                 self.base.tag(bc.boundary)
         except MeshError as e:
@@ -204,7 +208,7 @@ class FSISimulation:
         coupled side).  A solid outside the fluid at the start is a user error; in contact
         the coupled side may poke through a wall by round-off, and that piece stays
         uncoupled."""
-        curves = [Curve(xs[b.nodes][b.mesh.part(b.spec.coupled).nodes]) for b in self.bodies]
+        curves = [Curve(self._closed_film(xs[b.nodes][b.mesh.part(b.spec.coupled).nodes])) for b in self.bodies]
         try:
             am = adapt(self.base, curves, self.cfg.cutcell.eps_hat, self.smoothing,
                        allow_outside=not initial, ends=self.cfg.cutcell.ends)
@@ -216,6 +220,22 @@ class FSISimulation:
             if initial:
                 raise ConfigError(f"{self.cfg.path}: solid: {e}") from None
             raise
+
+    def _closed_film(self, P: np.ndarray) -> np.ndarray:
+        """γ^s's points ``P`` with its free end (the last point) moved onto the contact wall
+        where the gap is below ``[cutcell] film`` × the length of the wall's edge there: the
+        adapted mesh then closes the film between tip and wall, instead of cutting cells as
+        thin as the gap (see the README, "contact starts")."""
+        if self.wall is None or self.cfg.cutcell.film == 0:
+            return P
+        g, _, foot, _ = self.wall.project(P[-1:])
+        lo, hi = self.wall_edges
+        x = foot[0] @ self.wall_tangent
+        h = (hi - lo)[(lo <= x) & (x <= hi)]
+        if len(h) and g[0] < self.cfg.cutcell.film * h.max():
+            P = P.copy()
+            P[-1] = foot[0]
+        return P
 
     def _system(self, am: AdaptedMesh, st: State, dt: float, t: float, predict: bool = True):
         """Layout, terms and conditions of one step on M* (§4.5), one block per leaflet in

@@ -284,6 +284,32 @@ def test_serial_reruns_are_identical(tmp):
     assert np.array_equal(states[0], states[1])
 
 
+def shifted(run, dx):
+    """``run`` with its leaflet (attachment and tip) moved by ``dx`` in x."""
+    (s,) = run.leaflets
+    return replace(run, leaflets=(replace(s, attach=(s.attach[0] + dx, s.attach[1]), tip=(s.tip[0] + dx, s.tip[1])),))
+
+
+def test_first_release_independent_of_place(tmp):
+    """The peak Δp just after the first release (t ≈ 0.121 s) with the leaflet at its
+    place and moved by +0.3 mm (a quarter of the element under the tip) within 2 %
+    (issue 9, acceptance 4 asks 5 % over the cycle).  Measured with ``[cutcell] film``
+    = 0.05 (the default): 201.07 / 200.36 Pa (0.35 %).  Without the film rule (``film`` = 0, the film under a
+    released tip cut into cells as thin as the gap, 3 µm) 202.0 / 213.0 Pa (5.3 %): at
+    +0.3 mm the tip hangs 19 µm above the axis one step after the release instead of
+    75 µm, and Δp overshoots."""
+    peaks = []
+    for dx in (0.0, 3e-4):
+        run = slab_run(Path(tmp) / f"release{dx:g}")
+        run = replace(shifted(run, dx), time=time(run, 0.122))
+        rows = FSISimulation(run, MPI.COMM_SELF, verbose=False).run()
+        active = [r["contact_active"] > 0 for r in rows]
+        assert any(active) and not active[-1], "no release by t = 0.122 s"
+        peaks.append(max(r["dp"] for r in rows))
+    print(f"peak Δp after the first release at 0 / +0.3 mm: {peaks[0]:.2f} / {peaks[1]:.2f} Pa")
+    assert abs(peaks[1] - peaks[0]) <= 0.02 * np.mean(peaks)
+
+
 def test_newton_failure_stops_cleanly(tmp):
     run = slab_run(Path(tmp) / "f")
     run = replace(run, time=time(run, 0.002), petsc={"snes_max_it": 1, "snes_atol": 1e-30})

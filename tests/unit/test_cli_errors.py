@@ -59,6 +59,7 @@ FSI_CASES = {
     "solid outside": (SLAB.replace('tip = ["9 cm", "0.1 cm"]', 'tip = ["9 cm", "-0.1 cm"]'), "lies outside the fluid domain"),
     "eps_hat 0.5": (SLAB.replace("eps_hat = 0.2", "eps_hat = 0.5"), "eps_hat: must lie in (0, 0.5)"),
     "eps_hat 0": (SLAB.replace("eps_hat = 0.2", "eps_hat = 0"), "eps_hat: must lie in (0, 0.5)"),
+    "film -0.1": (SLAB.replace("eps_hat = 0.2", "eps_hat = 0.2\nfilm = -0.1"), "film: must lie in [0, 0.5)"),
     "negative G": (SLAB.replace('G = "1.2 MPa"', 'G = "-1.2 MPa"'), "G: must be > 0"),
     "unknown solid side": (SLAB.replace('coupled = "right"', 'coupled = "upper"'), "unknown"),
     "unknown contact wall": (SLAB.replace('wall = "axis"', 'wall = "floor"'), "unknown boundary 'floor'"),

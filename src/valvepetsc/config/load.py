@@ -152,13 +152,15 @@ def _leaflets(top: Table) -> tuple[Leaflet, ...]:
 def _cutcell(t: Table) -> CutCell:
     c = CutCell(t.q("eps_hat", "1", 0.2), t.get("smoothing_layers", 2, int),
                 t.get("coupling", True, bool), t.get("free_end", True, bool),
-                t.get("multiplier", "p1disc", str), t.get("ends", "vertex", str))
+                t.get("multiplier", "p1disc", str), t.get("ends", "vertex", str), t.q("film", "1", 0.05))
     if c.multiplier not in ("p1disc", "p1"):
         raise ConfigError(f"{t.where}.multiplier: unknown '{c.multiplier}' (use p1disc, p1)")
     if c.ends not in ("vertex", "cut"):
         raise ConfigError(f"{t.where}.ends: unknown '{c.ends}' (use vertex, cut)")
     if not 0.0 < c.eps_hat < 0.5:
         raise ConfigError(f"{t.where}.eps_hat: must lie in (0, 0.5), got {c.eps_hat}")
+    if not 0.0 <= c.film < 0.5:
+        raise ConfigError(f"{t.where}.film: must lie in [0, 0.5), got {c.film}")
     if c.smoothing_layers < 0:
         raise ConfigError(f"{t.where}.smoothing_layers: must be ≥ 0")
     t.done()
