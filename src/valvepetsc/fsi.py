@@ -141,11 +141,13 @@ class Coupling:
         dofs = np.hstack([udofs, sdofs, ldofs]).astype(np.int64)
         # an end's multiplier of component c is dropped where that end's velocity is
         # prescribed, except at a no-slip end (both components) of an edge whose other
-        # nodes are free: an edge leaving a wall (a clamped attachment) keeps both, so the
-        # fluid along it is held
+        # nodes are free, at the curve's start: the edge leaving the wall at the clamped
+        # attachment keeps both, so the fluid along it is held (a free end taken onto a
+        # wall by the film rule stays free)
         fixed = np.isin(udofs, fluid_dirichlet).reshape(-1, 3, 2)  # (ne, node: start, end, mid, c)
         rest = fixed[:, [1, 0], :] | fixed[:, [2, 2], :]
-        wall = fixed[:, :2, :].all(axis=2, keepdims=True) & ~rest.any(axis=2, keepdims=True)
+        start = (np.column_stack([self.tau[:-1], self.tau[1:]]) == 0.0)[:, :, None]
+        wall = fixed[:, :2, :].all(axis=2, keepdims=True) & ~rest.any(axis=2, keepdims=True) & start
         disabled = (fixed[:, :2, :] & ~wall).reshape(-1, 4)  # (ne, 4): (start, end) × c
         # an edge shared with an earlier curve's γ^f (two leaflets touching, the fluid
         # between them squeezed out) is coupled to that curve's body only; a continuous

@@ -294,7 +294,7 @@ def test_first_release_independent_of_place(tmp):
     """The peak Δp just after the first release (t ≈ 0.121 s) with the leaflet at its
     place and moved by +0.3 mm (a quarter of the element under the tip) within 2 %
     (issue 9, acceptance 4 asks 5 % over the cycle).  Measured with ``[cutcell] film``
-    = 0.05 (the default): 201.07 / 200.36 Pa (0.35 %).  Without the film rule (``film`` = 0, the film under a
+    = 0.01 (the default; 0.05 gives the same): 201.07 / 200.36 Pa (0.35 %).  Without the film rule (``film`` = 0, the film under a
     released tip cut into cells as thin as the gap, 3 µm) 202.0 / 213.0 Pa (5.3 %): at
     +0.3 mm the tip hangs 19 µm above the axis one step after the release instead of
     75 µm, and Δp overshoots."""
@@ -328,7 +328,10 @@ def test_step_retried_with_smaller_dt(tmp):
 
 def _parallel_vs_serial(tmp, name: str, t_end: float, restart: Path | None = None) -> dict:
     """Per-field errors (``_field_errors``) of a run under COMM_WORLD against a COMM_SELF
-    run of the same file on each rank.  Collective."""
+    run of the same file on each rank, λ^fsi split into its edge means (the traction the
+    fluid feels, ``lf``) and each edge's saw-tooth (half the difference of its end values,
+    ``lf_saw``; P1disc, see ``valvepetsc.fsi``: the fluid trace hardly sees it, so it is
+    fixed only to the conditioning of the system).  Collective."""
     run = slab_run(Path(tmp) / name, checkpoint=config.Checkpoint(every=1000, restart=restart))
     run = replace(run, time=time(run, t_end))
     par = FSISimulation(run, MPI.COMM_WORLD, verbose=False)
@@ -336,17 +339,26 @@ def _parallel_vs_serial(tmp, name: str, t_end: float, restart: Path | None = Non
     ser = FSISimulation(replace(run, output=Path(tmp) / f"{name}_s{MPI.COMM_WORLD.rank}"),
                         MPI.COMM_SELF, verbose=False)
     ser.run()
-    return _field_errors(_fields(ser), _fields(par))
+    return _field_errors(*(_split_lf(_fields(sim)) for sim in (ser, par)))
+
+
+def _split_lf(f: dict) -> dict:
+    """``f`` with λ^fsi (edge, end, component) as edge means and saw-tooth."""
+    lam = f.pop("lf").reshape(-1, 2, 2)
+    return {**f, "lf": lam.mean(axis=1).ravel(), "lf_saw": 0.5 * (lam[:, 1] - lam[:, 0]).ravel()}
 
 
 @pytest.mark.mpi
 def test_parallel_equals_serial(tmp):
     """4 steps from rest under ``mpirun -n 2`` equal a COMM_SELF run to 1e-8 of each
-    field's scale (SCALES) in every field (measured over three runs: ≤ 4.1e-10, the solid
-    pressure, ≤ 3.3e-10 λ^fsi; positions ≤ 1.1e-12, i.e. 2e-14 m; λ^c = 0 in both)."""
+    field's scale (SCALES) in every field, λ^fsi's saw-tooth to 1e-7 (measured over
+    three runs: ≤ 1.5e-10 the solid pressure, ≤ 3.6e-10 λ^fsi's edge means, its
+    saw-tooth 2.4–5.5e-8 of its own range on the edge before the tip since the
+    attachment edge keeps both multipliers (3.3e-10 for the whole λ^fsi before); positions
+    ≤ 8e-15 of H^f; λ^c = 0 in both)."""
     err = _parallel_vs_serial(tmp, "p", 0.004)
     _say("serial vs parallel after 4 steps from rest", err)
-    assert all(e <= 1e-8 for e in err.values()), err
+    assert all(e <= (1e-7 if k == "lf_saw" else 1e-8) for k, e in err.items()), err
 
 
 @pytest.fixture(scope="module")

@@ -49,3 +49,20 @@ def test_slip_wall_component_still_dropped():
     dofs, _, off = cp.blocks(layout, uf[0, 1:])  # only u_y prescribed (a symmetry wall)
     lf = dofs[0, -4:]  # (start x, start y, end x, end y)
     assert np.isin(lf, off).tolist() == [False, True, False, False]
+
+
+def test_free_end_on_a_no_slip_wall_stays_free():
+    """A free end taken onto a wall (the film rule, ``[cutcell] film``) is not an
+    attachment: at a no-slip wall both its multipliers are dropped, so the tip may lift
+    off; keeping them (the attachment's rule) would hold it at the wall's velocity."""
+    m = strip((0.53, 1.0), (0.41, 0.0), 0.02, 10, 2, side="left")
+    P = m.X[m.part("right").nodes].copy()
+    P[-1, 1] = 0.0  # the film rule's foot on the bottom wall
+    am = adapt(BASE, [Curve(P)], 0.2, ends="vertex", allow_outside=True)
+    cp = Coupling(am, m, "right")
+    layout = Layout({"uf": 2 * am.mesh.n_p2plus, "us": 2 * m.nn, "lf": cp.size}, MPI.COMM_SELF)
+    fn = cp.edge_nodes()
+    assert am.mesh.points[fn[-1, 1], 1] == 0.0  # the chain ends on the bottom wall
+    tip = layout.dofs("uf", fn[-1, 1:2]).ravel()  # u = 0 there (both components)
+    dofs, _, off = cp.blocks(layout, tip)
+    assert np.isin(dofs[-1, -4:], off).tolist() == [False, False, True, True]

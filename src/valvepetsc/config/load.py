@@ -152,7 +152,7 @@ def _leaflets(top: Table) -> tuple[Leaflet, ...]:
 def _cutcell(t: Table) -> CutCell:
     c = CutCell(t.q("eps_hat", "1", 0.2), t.get("smoothing_layers", 2, int),
                 t.get("coupling", True, bool), t.get("free_end", True, bool),
-                t.get("multiplier", "p1disc", str), t.get("ends", "vertex", str), t.q("film", "1", 0.05))
+                t.get("multiplier", "p1disc", str), t.get("ends", "vertex", str), t.q("film", "1", 0.01))
     if c.multiplier not in ("p1disc", "p1"):
         raise ConfigError(f"{t.where}.multiplier: unknown '{c.multiplier}' (use p1disc, p1)")
     if c.ends not in ("vertex", "cut"):

@@ -189,7 +189,7 @@ class CutCell:
     #: or "cut" (§4.1.1's cut, the end's piece uncoupled)
     #: a free end closer to the contact wall than film × the wall's edge there is cut on the
     #: wall (the film between them closed in the adapted mesh); 0 cuts films of any thickness
-    film: float = 0.05
+    film: float = 0.01
 
 
 @dataclass(frozen=True)
