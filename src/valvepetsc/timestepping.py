@@ -225,7 +225,7 @@ class FSISimulation:
         """γ^s's points ``P`` with its free end (the last point) moved onto the contact wall
         where the gap is below ``[cutcell] film`` × the length of the wall's edge there: the
         adapted mesh then closes the film between tip and wall, instead of cutting cells as
-        thin as the gap (see the README, "contact starts")."""
+        thin as the gap (README, "The film between a free end and the contact wall")."""
         if self.wall is None or self.cfg.cutcell.film == 0:
             return P
         g, _, foot, _ = self.wall.project(P[-1:])

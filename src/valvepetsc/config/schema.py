@@ -185,8 +185,9 @@ class CutCell:
     coupling: bool = True  # False only to show that leakage tests can fail
     free_end: bool = True
     multiplier: str = "p1disc"  # λ^fsi space on γ^f: "p1disc" (§4.2) or "p1" (continuous)
-    ends: str = "vertex"  # an open γ^s end inside a triangle: "vertex" (made a mesh vertex)
-    #: or "cut" (§4.1.1's cut, the end's piece uncoupled)
+    #: an open γ^s end inside a triangle: "vertex" (made a mesh vertex) or "cut" (§4.1.1's
+    #: cut, the end's piece uncoupled)
+    ends: str = "vertex"
     #: a free end closer to the contact wall than film × the wall's edge there is cut on the
     #: wall (the film between them closed in the adapted mesh); 0 cuts films of any thickness
     film: float = 0.01
