@@ -7,8 +7,8 @@ under shifts of the leaflet by fractions of an element (issue 9, acceptance 4).
 4× (``geometry.slab`` sizes h_zone, h_far halved per level), the leaflet at its place, and
 on the paper's mesh the leaflet (attachment and tip) moved by +0.3 and +0.6 mm in x.
 5.2 (``runs/mitral_coarse+.toml``): the coarse+ mesh, the leaflet moved by 0, +0.3, +0.6 mm.
-Printed per run: contact intervals (first and last step with an active contact node, see
-the README), peak Δp, Newton iterations, Δt halvings and the mean leak (history's
+Printed per run: contact intervals (from the first step with an active contact node to the
+first step without one, see the README), peak Δp, Newton iterations, Δt halvings and the mean leak (history's
 ``leak``, the section flux less the volume the coupled side sweeps) within 10 ms of the peak
 Δp, as a share of the largest inflow; then the spreads.  The muscle's A and stop move with the
 leaflet (5.2), so a shift is a translation of the whole structure against the fluid mesh.

@@ -82,7 +82,7 @@ from numba import njit
 
 from valvepetsc.fem import q2
 from valvepetsc.fem.quadrature import gauss_line
-from valvepetsc.kernels.contact_pair import pair_nodes
+from valvepetsc.kernels.contact_pair import pair_nodes, signed_distances
 from valvepetsc.mesh import MeshError
 
 
@@ -176,20 +176,12 @@ def candidate_windows(slave: np.ndarray, master: np.ndarray, reach: float) -> np
                     np.ascontiguousarray(elo), np.ascontiguousarray(ehi), axis)
 
 
-def signed_distance(points: np.ndarray, master: np.ndarray, samples: int = 32) -> np.ndarray:
+def signed_distance(points: np.ndarray, master: np.ndarray) -> np.ndarray:
     """Signed distance (n,) of ``points`` to the master chain's quadratic edges (node
     positions ``master`` (mm, 2)), > 0 on the side of its outward normal (the tangent turned
-    clockwise), from the nearest of ``samples`` points per edge; +inf where that is a chain
-    end (beyond the master, no side)."""
-    N, dN = q2.edge_tabulate(np.linspace(0.0, 1.0, samples))
-    e = master[2 * np.arange((len(master) - 1) // 2)[:, None] + np.arange(3)]
-    q = np.einsum("sa,ead->esd", N, e).reshape(-1, 2)
-    t = np.einsum("sa,ead->esd", dN, e).reshape(-1, 2)
-    r = points[:, None, :] - q[None]
-    k = np.argmin(np.einsum("nkd,nkd->nk", r, r), axis=1)
-    rk, tk = r[np.arange(len(points)), k], t[k]
-    d = np.linalg.norm(rk, axis=1) * np.sign(rk[:, 0] * tk[:, 1] - rk[:, 1] * tk[:, 0])
-    return np.where((k == 0) | (k == len(q) - 1), np.inf, d)
+    clockwise); +inf where the nearest point is a chain end (beyond the master, no side)."""
+    return signed_distances(np.ascontiguousarray(points, dtype=np.float64),
+                            np.ascontiguousarray(master, dtype=np.float64))
 
 
 def tributary_lengths(slave: np.ndarray, quadrature: int = 3) -> np.ndarray:

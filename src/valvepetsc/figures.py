@@ -279,7 +279,7 @@ def mitral_study(dirs: list[Path], eta: float, height: float, period: float, out
     return result
 
 
-def read_solid_series(run_dir: Path) -> tuple[np.ndarray, list[np.ndarray], np.ndarray]:
+def read_solid_series(run_dir: Path) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray], np.ndarray]:
     """The saved solid configurations of a run (``solid.xdmf``/``.h5``): times, positions
     and velocities (each (nn, 2)) and the Q2 cells."""
     import re
@@ -345,10 +345,7 @@ def bileaflet_study(run_dir: Path, run_file: Path, out: Path) -> dict:
         a, b = post.solid_outlines(xs, cells, samples=8)  # the quadratic edges to ~1e-3 of their sag
         na, nb = (o[:-1] for o in post.solid_outlines(xs, cells))  # the boundary nodes
         depth.append((post.depth_inside(na, b).max(), post.depth_inside(nb, a).max()))
-        seg0, seg1 = b[:-1], b[1:]
-        d = seg1 - seg0
-        s = np.clip(np.einsum("nkd,kd->nk", a[:, None] - seg0, d) / np.einsum("kd,kd->k", d, d), 0, 1)
-        dist.append(np.linalg.norm(a[:, None] - seg0 - s[..., None] * d, axis=2).min())
+        dist.append(post.polyline_distance(a, b).min())
     depth, dist = np.array(depth).reshape(-1, 2), np.array(dist)
     closed = h["pair_active"] > 0
     shut = closed[row]
@@ -365,7 +362,8 @@ def bileaflet_study(run_dir: Path, run_file: Path, out: Path) -> dict:
            "leak_over_inflow_closed_mean": float(leak.mean()) if shut.any() else None,
            "leak_over_inflow_closed_max": float(leak.max()) if shut.any() else None,
            "leak_closed_over_peak_inflow_max": float(np.abs(leak_q).max() / q_peak) if shut.any() else None,
-           "leak_closed_over_peak_inflow_mean": float(np.abs(leak_q).mean() / q_peak) if shut.any() else None, "closed_configurations": int(shut.sum()),
+           "leak_closed_over_peak_inflow_mean": float(np.abs(leak_q).mean() / q_peak) if shut.any() else None,
+           "closed_configurations": int(shut.sum()),
            "distance_after_last_contact_min": float(dist[after].min()) if after.any() else None,
            "distance_end": float(dist[-1]), "dp_max": float(np.nanmax(h["dp"])),
            "steps": int(len(t)), "halved_steps": int(np.sum(h["dt"][:-1] < 0.999 * np.median(h["dt"])))}
@@ -388,8 +386,7 @@ def bileaflet_study(run_dir: Path, run_file: Path, out: Path) -> dict:
     fig, ax = plt.subplots(figsize=(7, 3))
     for sfx, name, c in (("", "leaflet 0", "C0"), ("_1", "leaflet 1", "C3")):
         ax.plot(h["tip_x" + sfx] * 100, h["tip_y" + sfx] * 100, color=c, lw=1, label=f"{name}'s tip")
-        on = closed
-        ax.plot(h["tip_x" + sfx][on] * 100, h["tip_y" + sfx][on] * 100, ".", color=c, ms=2)
+        ax.plot(h["tip_x" + sfx][closed] * 100, h["tip_y" + sfx][closed] * 100, ".", color=c, ms=2)
     ax.set_xlabel("x (cm)")
     ax.set_ylabel("y (cm)")
     ax.set_aspect("equal")

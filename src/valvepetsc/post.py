@@ -183,10 +183,15 @@ def depth_inside(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         x_at = a[..., 0] + (p[..., 1] - a[..., 1]) * (b[..., 0] - a[..., 0]) / (b[..., 1] - a[..., 1])
     inside = np.count_nonzero(crosses & (p[..., 0] < x_at), axis=1) % 2 == 1
-    d = b - a
-    s = np.clip(np.einsum("nkd,nkd->nk", p - a, d) / np.maximum(np.einsum("nkd,nkd->nk", d, d), 1e-300), 0, 1)
-    dist = np.linalg.norm(p - a - s[..., None] * d, axis=2).min(axis=1)
-    return np.where(inside, dist, 0.0)
+    return np.where(inside, polyline_distance(points, polygon), 0.0)
+
+
+def polyline_distance(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """Distance of each point (n, 2) to the polyline (k + 1, 2) through its straight sides."""
+    a, d = polyline[:-1], np.diff(polyline, axis=0)  # (k, 2)
+    r = points[:, None, :] - a[None]  # (n, k, 2)
+    s = np.clip(np.einsum("nkd,kd->nk", r, d) / np.maximum(np.einsum("kd,kd->k", d, d), 1e-300), 0, 1)
+    return np.linalg.norm(r - s[..., None] * d, axis=2).min(axis=1)
 
 
 def swept_edges(x: np.ndarray, u: np.ndarray, ccw: np.ndarray) -> np.ndarray:

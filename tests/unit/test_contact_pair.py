@@ -258,12 +258,16 @@ def test_a_master_folded_round_its_tip_gives_the_near_face(gap):
 
 def test_signed_distance_to_a_master_chain():
     """Against a circle's arc (quadratic edges through its nodes: the distance to the
-    quadratic, within its error of the circle's)."""
+    quadratic, within its error of the circle's) and against the dense sampling of the
+    chain (``_signed_distance``, independent of the kernel's closest point)."""
     th = np.linspace(0.0, np.pi, 2 * 16 + 1)
     master = np.column_stack([np.cos(th), np.sin(th)])  # counter-clockwise: outward normal out
     p = np.array([[0.0, 1.2], [0.0, 0.6], [0.3 * np.sqrt(2), 0.3 * np.sqrt(2)], [1.5, -0.5]])
-    d = signed_distance(p, master, samples=400)
+    d = signed_distance(p, master)
     assert np.allclose(d[:3], [0.2, -0.4, -0.4], atol=1e-4) and d[3] == np.inf
+    rng = np.random.default_rng(3)
+    q = rng.uniform([-0.9, 0.1], [0.9, 1.4], (200, 2))
+    assert np.allclose(signed_distance(q, master), _signed_distance(q, master, n_sample=4000), atol=1e-6)
 
 
 def test_bad_pair_input_is_a_clear_error():

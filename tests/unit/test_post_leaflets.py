@@ -47,6 +47,9 @@ def test_outlines_and_depth_inside():
             assert abs(loop[:, 1].min() - y0) < 1e-15
         d = post.depth_inside(np.array([[0.3, 0.01], [0.5, 0.03], [0.5, 0.06], [0.3, 0.21]]), loops[0])
         assert np.allclose(d, [0.01, 0.02, 0.0, 0.0], atol=1e-15)
+        # the distance between the two strips' outlines (outside each other): 0.2 − T
+        assert abs(post.polyline_distance(loops[0][:-1], loops[1]).min() - (0.2 - T)) < 1e-15
+        assert np.allclose(post.polyline_distance(np.array([[2.0, 0.0], [0.5, -1.0]]), loops[0]), [1.0, 1.0])
 
 
 def test_sampled_outline_follows_the_quadratic_edges():

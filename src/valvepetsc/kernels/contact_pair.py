@@ -186,6 +186,29 @@ def _distance(pts, ms, j, nem, px, py):
 
 
 @njit(cache=True)
+def signed_distances(points, chain):
+    """Signed distance (n,) of ``points`` to the quadratic chain with nodes ``chain``
+    (2 ne + 1, 2): the closest point on each edge (:func:`_closest`, kept on the edge), the
+    nearest of them; > 0 on the side of the chain's outward normal (the tangent turned
+    clockwise); +inf where that point is an end of the chain (beyond it, no side)."""
+    ne = (chain.shape[0] - 1) // 2
+    out = np.empty(points.shape[0])
+    for i in range(points.shape[0]):
+        px, py = points[i, 0], points[i, 1]
+        best, signed, end = np.inf, np.inf, False
+        for j in range(ne):
+            eta = min(1.0, max(0.0, _closest(chain, 2 * j, px, py)))
+            x, y, tx, ty = _point(chain, 2 * j, eta)
+            d = np.sqrt((px - x) ** 2 + (py - y) ** 2)
+            if d < best:
+                best = d
+                signed = d if (px - x) * ty - (py - y) * tx >= 0.0 else -d
+                end = (j == 0 and eta == 0.0) or (j == ne - 1 and eta == 1.0)
+        out[i] = np.inf if end else signed
+    return out
+
+
+@njit(cache=True)
 def _crossing(pts, a, zx, zy, tx, ty, xs, xe):
     """Root in (xs, xe) of φ(ξ) = (x(ξ) − z)·t̄ on the slave edge at ``a`` (−1 if φ keeps
     its sign): safeguarded Newton inside the sign-change bracket."""
