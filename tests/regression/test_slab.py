@@ -349,7 +349,9 @@ def test_parallel_equals_serial(tmp):
     Newton's tolerance (consistent with the solid rows' round-off, ~1e-16 of their
     G-sized stresses, passed to λ^fsi through the coupling block, whose smallest singular
     value is 0.022 of its largest, measured).  Since the attachment edge keeps both
-    multipliers this floor is 30× higher than before (3.3e-10 of the range)."""
+    multipliers this floor is 30× higher than before (3.3e-10 of the range).  Serial
+    alone shows it: the same 4 steps with MUMPS's METIS ordering instead of AMD differ
+    from the AMD run by 1.3e-8 of the range in λ^fsi (the other fields ≤ 2.4e-10)."""
     err = _parallel_vs_serial(tmp, "p", 0.004)
     _say("serial vs parallel after 4 steps from rest", err)
     assert all(e <= (2e-7 if k == "lf" else 1e-8) for k, e in err.items()), err
