@@ -80,8 +80,8 @@ class CSRMatrix:
 
     The matrix is created over numpy value arrays (no copy), so new values are array
     copies and an assembly: serial one array, in parallel the diagonal and off-diagonal
-    blocks of the owned rows apart (PETSc's split arrays: 0.06 s per Jacobian on DFG 2D-1's
-    460k unknowns under 2 ranks, against 0.20 s by ``setValuesCSR``, measured).
+    blocks of the owned rows apart (PETSc's split arrays), copied row by row from the
+    runs of each row's sorted columns before, inside and after the owned range.
     """
 
     def __init__(self, pattern, comm):
@@ -89,53 +89,71 @@ class CSRMatrix:
         self.pattern = pattern
         sizes = ((nloc, pattern.n), (nloc, pattern.n))
         I = PETSc.IntType  # noqa: E741
+        self._indptr = np.asarray(pattern.indptr, dtype=np.int64)
         if comm.size == 1:
-            self._parts = [(slice(None), np.zeros(len(pattern.indices)))]
-            csr = (pattern.indptr, pattern.indices, self._parts[0][1])
+            self._runs = None
+            self._values = (np.zeros(len(pattern.indices)),)
+            csr = (pattern.indptr, pattern.indices, self._values[0])
         else:
-            parts = _split_rows(np.asarray(pattern.indptr, dtype=np.int64),
-                                np.asarray(pattern.indices, dtype=np.int64), pattern.r0, pattern.r1)
-            self._parts = [(at, np.zeros(len(at))) for _, _, at in parts]
-            csr = tuple((ptr.astype(I), cols.astype(I), values)
-                        for (ptr, cols, _), (_, values) in zip(parts, self._parts))
+            cols = np.asarray(pattern.indices, dtype=np.int64)
+            dptr, dcols, optr, ocols, self._runs = _split_rows(self._indptr, cols, pattern.r0, pattern.r1)
+            self._values = (np.zeros(len(dcols)), np.zeros(len(ocols)))
+            csr = ((dptr.astype(I), dcols.astype(I), self._values[0]),
+                   (optr.astype(I), ocols.astype(I), self._values[1]))
         self._csr = csr  # PETSc keeps pointers into these arrays
         self.mat = PETSc.Mat().createAIJWithArrays(sizes, csr, comm=comm)
         self.mat.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
 
     def set(self, data: np.ndarray) -> None:
         """New values for every pattern entry, then assemble (which marks the matrix changed)."""
-        for at, values in self._parts:
-            values[:] = data[at]
+        if self._runs is None:
+            self._values[0][:] = data
+        else:
+            _split_values(data, self._indptr, self._runs, *self._values)
         self.mat.assemble()
 
 
 @njit(cache=True)
 def _split_rows(indptr, indices, r0, r1):
-    """The owned rows' CSR apart into the diagonal block (columns in ``[r0, r1)``, shifted
-    by ``r0``) and the rest: per block (indptr, columns, positions in the whole CSR)."""
+    """The owned rows' CSR (columns sorted per row) apart into the diagonal block (columns
+    in ``[r0, r1)``, shifted by ``r0``) and the rest: (dptr, dcols, optr, ocols, runs),
+    ``runs[i]`` the CSR positions where row i's owned columns start and end."""
     n = indptr.size - 1
+    runs = np.empty((n, 2), dtype=np.int64)
     dptr = np.zeros(n + 1, dtype=np.int64)
     optr = np.zeros(n + 1, dtype=np.int64)
     for i in range(n):
-        d = 0
-        for k in range(indptr[i], indptr[i + 1]):
-            if r0 <= indices[k] < r1:
-                d += 1
-        dptr[i + 1] = dptr[i] + d
-        optr[i + 1] = optr[i] + (indptr[i + 1] - indptr[i] - d)
-    dcols, dat = np.empty(dptr[n], dtype=np.int64), np.empty(dptr[n], dtype=np.int64)
-    ocols, oat = np.empty(optr[n], dtype=np.int64), np.empty(optr[n], dtype=np.int64)
-    for i in range(n):
-        a, b = dptr[i], optr[i]
-        for k in range(indptr[i], indptr[i + 1]):
-            c = indices[k]
-            if r0 <= c < r1:
-                dcols[a], dat[a] = c - r0, k
-                a += 1
-            else:
-                ocols[b], oat[b] = c, k
-                b += 1
-    return (dptr, dcols, dat), (optr, ocols, oat)
+        a = indptr[i]
+        while a < indptr[i + 1] and indices[a] < r0:
+            a += 1
+        b = a
+        while b < indptr[i + 1] and indices[b] < r1:
+            b += 1
+        runs[i, 0], runs[i, 1] = a, b
+        dptr[i + 1] = dptr[i] + b - a
+        optr[i + 1] = optr[i] + (indptr[i + 1] - indptr[i]) - (b - a)
+    dcols = np.empty(dptr[n], dtype=np.int64)
+    ocols = np.empty(optr[n], dtype=np.int64)
+    _split_values(indices, indptr, runs, dcols, ocols)
+    dcols -= r0
+    return dptr, dcols, optr, ocols, runs
+
+
+@njit(cache=True)
+def _split_values(data, indptr, runs, diag, off):
+    """Row by row, the entries of ``data`` (CSR order) inside each row's owned run into
+    ``diag`` and the others, in order, into ``off``."""
+    d = o = 0
+    for i in range(runs.shape[0]):
+        for k in range(indptr[i], runs[i, 0]):
+            off[o] = data[k]
+            o += 1
+        for k in range(runs[i, 0], runs[i, 1]):
+            diag[d] = data[k]
+            d += 1
+        for k in range(runs[i, 1], indptr[i + 1]):
+            off[o] = data[k]
+            o += 1
 
 
 class CondensedSolver:
