@@ -1,12 +1,15 @@
 """Contact timing and peak pressure of experiments 5.1 and 5.2 under mesh refinement and
 under shifts of the leaflet by fractions of an element (issue 9, acceptance 4).
 
-    .venv/bin/python studies/contact.py [--only 5.1|5.2] [--t-end T] [--levels 0,1,2]
+    .venv/bin/python studies/contact.py [--only 5.1|5.2] [--t-end T] [--levels 0,1,2] [--perturb EPS]
 
 5.1 (``runs/slab_contact.toml``): the paper's base mesh and the base meshes refined 2× and
 4× (``geometry.slab`` sizes h_zone, h_far halved per level), the leaflet at its place, and
 on the paper's mesh the leaflet (attachment and tip) moved by +0.3 and +0.6 mm in x.
 5.2 (``runs/mitral_coarse+.toml``): the coarse+ mesh, the leaflet moved by 0, +0.3, +0.6 mm.
+Both, at the leaflet's place, also with the inlet's load (every boundary profile's amplitude)
+scaled by 1 ± ``--perturb`` (default 1e-6): the spread of physically identical runs, the
+yardstick against which the shift spread is read.
 Printed per run: contact intervals (from the first step with an active contact node to the
 first step without one, see the README), peak Δp, Newton iterations, Δt halvings and the mean leak (history's
 ``leak``, the section flux less the volume the coupled side sweeps) within 10 ms of the peak
@@ -37,10 +40,15 @@ OUT = Path("out/contact_study")
 SHIFTS = (0.0, 3e-4, 6e-4)  # m, the issue's +0.3 and +0.6 mm
 
 
-def case(path: str, name: str, dx: float = 0.0, level: int = 0, t_end: float | None = None):
-    """The run file ``path`` with the leaflet moved by ``dx`` and the base mesh refined
-    ``level`` times (5.1's slab builder only)."""
+def case(path: str, name: str, dx: float = 0.0, level: int = 0, t_end: float | None = None,
+         load: float = 1.0):
+    """The run file ``path`` with the leaflet moved by ``dx``, the base mesh refined
+    ``level`` times (5.1's slab builder only) and every boundary profile times ``load``."""
     run = config.load(path)
+    if load != 1.0:
+        def scaled(p):
+            return p and replace(p, amplitude=p.amplitude * load)
+        run = replace(run, bcs=tuple(replace(b, u1=scaled(b.u1), u2=scaled(b.u2), p=scaled(b.p)) for b in run.bcs))
     mesh = run.mesh
     if level:
         f = 0.5 ** level
@@ -89,11 +97,22 @@ def spread(rows: list[dict], title: str) -> None:
     print(f"  peak dp: spread {(max(dp) - min(dp)) / (sum(dp) / len(dp)):.2%}")
 
 
+def perturbed(path: str, stem: str, first: dict, eps: float, t_end: float | None) -> list[dict]:
+    """The run ``first`` (the leaflet at its place) beside the same file with its load
+    times 1 + eps and 1 − eps: physically the same run, so their spread is what the
+    discretisation and the dynamics make of a perturbation that size."""
+    rows = [first] + [result(case(path, f"{stem}_load{s * eps:+g}", t_end=t_end, load=1 + s * eps)) for s in (1, -1)]
+    spread(rows, f"{stem}, the leaflet at its place, load times 1, 1 + {eps:g}, 1 - {eps:g}")
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", choices=("5.1", "5.2"))
     ap.add_argument("--t-end", type=float, default=None, help="stop the runs at this time [s]")
     ap.add_argument("--levels", default="0,1,2", help="5.1 refinement levels to run")
+    ap.add_argument("--perturb", type=float, default=1e-6,
+                    help="relative change of the load for the reproducibility runs (0: none)")
     a = ap.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     report = {}
@@ -107,11 +126,16 @@ def main() -> None:
         spread(shifts, "5.1, paper's mesh, leaflet moved by 0, +0.3, +0.6 mm")
         spread(refined, f"5.1, base mesh refined {', '.join(str(2 ** k) + 'x' for k in levels)}")
         report["5.1"] = {"shifts": shifts, "refined": refined}
+        if a.perturb:
+            report["5.1 perturbed"] = perturbed("runs/slab_contact.toml", "slab", shifts[0], a.perturb, a.t_end)
     if a.only in (None, "5.2"):
         rows = [result(case("runs/mitral_coarse+.toml", f"mitral_coarse+_dx{dx * 1e3:g}mm", dx, t_end=a.t_end))
                 for dx in SHIFTS]
         spread(rows, "5.2, coarse+ mesh, leaflet moved by 0, +0.3, +0.6 mm")
         report["5.2"] = rows
+        if a.perturb:
+            report["5.2 perturbed"] = perturbed("runs/mitral_coarse+.toml", "mitral_coarse+", rows[0], a.perturb,
+                                                a.t_end)
     if MPI.COMM_WORLD.rank == 0:
         (OUT / "study.json").write_text(json.dumps(report, indent=1))
 
