@@ -5,7 +5,7 @@ import pytest
 
 from valvepetsc.ale import ale_map, auxiliary_mesh
 from valvepetsc.cutcell import CutCellError, Curve, adapt
-from valvepetsc.cutcell.locate import Locator
+from valvepetsc.cutcell.locate import Locator, p2_map
 from valvepetsc.cutcell.testing import closed_curve, open_curve, rect_mesh
 from valvepetsc.fem.elements import p2plus
 
@@ -233,3 +233,21 @@ def test_node_on_an_unmoved_node_of_a_folded_b_keeps_its_value():
     assert len(still) > 0.5 * len(a)
     assert np.abs(u_grid[still]).max() <= 1e-12 / DT  # round-off where not folded
     assert np.abs(u_new[still] - u[still]).max() <= 1e-12
+
+
+def test_a_point_far_from_a_thin_curved_cell_is_not_located_in_it():
+    """A thin curved cell of 5.2's auxiliary mesh B (1.5 mm × 59 µm, on the axis under the
+    leaflet) and a vertex of M** 0.69 mm above it: Newton on its quadratic map stopped
+    inside the reference triangle, at a point 0.65 mm from the vertex, and the cell was
+    taken for the vertex's (grid velocity 0.66 m/s against 0.08 m/s, measured).  The
+    locator must say the point is not in this cell, and hold points that are."""
+    B = np.array([[[0.06891891891887547, 0.0], [0.06901219675537225, 5.9147466100110807e-05],
+                   [0.06740575164064155, 2.871122086862121e-05], [0.06896555783712387, 2.9573733050055403e-05],
+                   [0.06820916394423457, 3.423398728150046e-05], [0.06816233527975851, 1.4355610434310605e-05]]])
+    loc = Locator(B)
+    cell, xi, found = loc.locate(np.array([[0.06884908441704754, 0.0006875934044213685]]), tol=1e-10)
+    assert not found[0]
+    X = np.array([[0.2, 0.3], [0.6, 0.1], [0.05, 0.9]])
+    inside = np.array([p2_map(np.ascontiguousarray(B), 0, *x)[:2] for x in X])
+    cell, xi, found = loc.locate(inside, tol=1e-10)
+    assert found.all() and np.allclose(xi, X, atol=1e-9)

@@ -153,7 +153,11 @@ def p2_map(coords, t, X, Y):
 
 @njit(cache=True)
 def local_coords(coords, curved, t, x, y):
-    """Reference coordinates of (x, y) in cell t (Newton on curved cells); ok flag."""
+    """Reference coordinates of (x, y) in cell t (Newton on curved cells); ok flag, false
+    where the map is singular or Newton ends away from the point: far from a thin curved
+    cell the quadratic map may have no preimage, and the iterates can stop anywhere, also
+    inside the reference triangle (seen in 5.2's ALE map: a node 0.7 mm above a 59 µm
+    cell "found" in it, with a grid velocity of 0.66 m/s)."""
     X, Y, ok = _affine_local(coords, t, x, y)
     if not ok or not curved[t]:
         return X, Y, ok
@@ -170,7 +174,10 @@ def local_coords(coords, curved, t, x, y):
         Y += dY
         if abs(dX) + abs(dY) < 1e-15:
             break
-    return X, Y, True
+    px, py, _, _, _, _ = p2_map(coords, t, X, Y)
+    v = coords[t]
+    h = max(abs(v[1, 0] - v[0, 0]) + abs(v[1, 1] - v[0, 1]), abs(v[2, 0] - v[0, 0]) + abs(v[2, 1] - v[0, 1]))
+    return X, Y, abs(x - px) + abs(y - py) <= 1e-10 * h
 
 
 @njit(cache=True)
