@@ -102,7 +102,7 @@ mirror-adapt: install       ## the adapter on 5.1's approach and contact, mirror
 accuracy: install           ## rigid-leaflet benchmark (issue 9): position, convergence, body-fitted t -> 0 reference (ARGS="--quick")
 	$(PY) studies/accuracy.py $(ARGS)
 
-contact-study: install     ## 5.1 on 3 meshes and 3 leaflet places, 5.2 coarse+ on 3 places: contact times, peak dp (studies/contact.py)
+contact-study: install     ## 5.1 on 3 meshes and 3 leaflet places, 5.2 coarse+ on 3 places, both with the load x (1 ± 1e-6): contact times, peak dp (studies/contact.py)
 	$(PY) studies/contact.py $(ARGS)
 
 .PHONY: meshes
