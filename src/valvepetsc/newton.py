@@ -143,12 +143,15 @@ class _Context:
         self.timings = {"assemble": 0.0, "n_assemble": 0, "n_jacobian": 0}
 
     def _relative_step(self, x: np.ndarray) -> float:
-        """max over the state fields of ‖x_f − x_f(last iterate)‖ / ‖x_f‖."""
+        """max over the state fields of ‖x_f − x_f(last iterate)‖ / ‖x_f‖ (inf for a
+        non-finite iterate, which the field test then rejects)."""
         if self.x_iterate is None:
             return np.inf
         out = 0.0
         for s in self.state:
             d, v = np.linalg.norm(x[s] - self.x_iterate[s]), np.linalg.norm(x[s])
+            if not np.isfinite(d):
+                return np.inf
             if d > 0:
                 out = max(out, d / v if v > 0 else np.inf)
         return out

@@ -2,6 +2,9 @@
 the residual-only evaluation equals the full one, the per-field stopping test holds every
 field to its own scale."""
 
+import warnings
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 from mpi4py import MPI
@@ -96,3 +99,13 @@ def test_stiff_field_does_not_leave_the_fluid_loose():
     per_field = newton.solve(asm, x0, {"snes_rtol": 0, "snes_atol": 1e-10}, scales={"us": G})
     assert whole.fields["uf"] > 1e-6
     assert per_field.fields["uf"] <= 1e-10 and per_field.fields["us"] <= 1e-10 * G
+
+
+def test_a_non_finite_iterate_is_an_infinite_step():
+    """The reuse safeguard's relative step of an iterate with inf entries is inf, without
+    a floating-point warning (inf/inf gave NaN, which max() dropped: a step of 0)."""
+    ctx = SimpleNamespace(x_iterate=np.ones(4), state=[slice(0, 2), slice(2, 4)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert newton._Context._relative_step(ctx, np.array([np.inf, 1.0, 1.0, 1.0])) == np.inf
+        assert newton._Context._relative_step(ctx, np.array([1.0, 1.0, 1.0, 1.5])) == 0.5 / np.hypot(1.0, 1.5)
