@@ -217,7 +217,7 @@ def check_options(prefix: str, options: Mapping[str, object] | None = None) -> N
         ls = opts.getString(prefix + "snes_linesearch_type", "basic")
         if ls in NEEDS_JACOBIAN_ACTION and opts.getBool(prefix + "newton_condense", True):
             raise ConfigError(f"-{prefix}snes_linesearch_type {ls} applies the Jacobian, which the condensed "
-                              f"system does not form: add -{prefix}newton_condense false, or use basic, l2 or cp")
+                              f"system does not form: add -{prefix}newton_condense false, or use basic or l2")
 
 
 class Reuse:
