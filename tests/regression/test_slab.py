@@ -342,10 +342,11 @@ def _parallel_vs_serial(tmp, name: str, t_end: float, restart: Path | None = Non
 @pytest.mark.mpi
 def test_parallel_equals_serial(tmp):
     """4 steps from rest under ``mpirun -n 2`` equal a COMM_SELF run to 1e-8 of each
-    field's scale (SCALES) in every field but λ^fsi, which to 2e-7 of its range.
+    field's scale (SCALES) in every field but λ^fsi, which to 1e-7 of its range (3× the
+    largest difference measured).
     Measured (2, 3 and 4 ranks, 7 runs): ≤ 2e-10 every field but λ^fsi, positions
     ≤ 1e-14 of H^f, λ^c = 0 in both; λ^fsi 1.5–3.4e-8 (1e-6 N/m, on the edges before the
-    tip), the same with snes_atol 1e-11 as with the default 1e-9: a round-off floor, not
+    tip; 6.3e-10 / 1.2e-8 / 4.3e-9 under 2 / 3 / 4 ranks on 755f484), the same with snes_atol 1e-11 as with the default 1e-9: a round-off floor, not
     Newton's tolerance (consistent with the solid rows' round-off, ~1e-16 of their
     G-sized stresses, passed to λ^fsi through the coupling block, whose smallest singular
     value is 0.022 of its largest, measured).  Since the attachment edge keeps both
@@ -354,7 +355,7 @@ def test_parallel_equals_serial(tmp):
     from the AMD run by 1.3e-8 of the range in λ^fsi (the other fields ≤ 2.4e-10)."""
     err = _parallel_vs_serial(tmp, "p", 0.004)
     _say("serial vs parallel after 4 steps from rest", err)
-    assert all(e <= (2e-7 if k == "lf" else 1e-8) for k, e in err.items()), err
+    assert all(e <= (1e-7 if k == "lf" else 1e-8) for k, e in err.items()), err
 
 
 @pytest.fixture(scope="module")
