@@ -3,9 +3,9 @@
 Per step: (1) on the adapted mesh M* = base cut along every leaflet's γ^s(xⁿ) with the mapped velocity
 and grid velocity, (2) Newton for all six fields (``uf pf us ps lf lc``), (3) xⁿ⁺¹ =
 xⁿ + Δt u_s, (4) cut the base mesh along γ^s(xⁿ⁺¹) → M**, (5) ALE-map u to M** (which is
-the next step's M*).  A step whose Newton fails is retried with Δt/2 (up to
-``MAX_HALVINGS`` times); if it still fails the run stops cleanly, the last good state is
-in the checkpoint.
+the next step's M*).  A step whose Newton fails is retried once at the same Δt with the
+line search of :data:`FALLBACK`, then with Δt/2 (up to ``MAX_HALVINGS`` times); if it
+still fails the run stops cleanly, the last good state is in the checkpoint.
 """
 
 from __future__ import annotations
@@ -47,6 +47,14 @@ from valvepetsc.solid import ContactTerm, SolidTerm
 from valvepetsc.solid import residual_scales as solid_scales
 
 MAX_HALVINGS = 3
+#: Options added for one retry at the same Δt of a step whose Newton failed, before Δt is
+#: halved.  Full semismooth Newton steps can cycle through the contact's active set (5.2
+#: coarse+ at 0.624 s: a period-4 cycle of ‖F‖ until DIVERGED_MAX_IT, measured); the
+#: ``l2`` line search (secant minimisation of ‖F‖² along the Newton step) breaks it (6
+#: iterations there, instead of 25 + a halved step).  Not the default: it also damps good
+#: full steps (5.2 coarse+ 0.621–0.63 s with l2 throughout: 5.4 iterations per step
+#: against 5.1, measured).  Skipped when the run chooses its own line search.
+FALLBACK = MappingProxyType({"snes_linesearch_type": "l2"})
 #: PETSc options prefix of the FSI solves (``-fsi_snes_monitor``); the run file's
 #: ``[petsc]`` table is given without it.
 PREFIX = "fsi_"
@@ -163,6 +171,7 @@ class FSISimulation:
                        **{k: max(sc[k] for sc in solid) for k in solid[0]},
                        "lf": U * max(float(np.linalg.norm(np.ptp(b.mesh.X, axis=0))) for b in self.bodies)}
         self.reuse = newton.Reuse()  # while the cut keeps its topology, so does the pattern
+        self.retries = 0  # steps retried with the FALLBACK line search
         PETSc.Log.begin()
         if run.checkpoint.restart:
             self.state = self._read_checkpoint(run.checkpoint.restart)
@@ -287,16 +296,18 @@ class FSISimulation:
         return Step(layout, fluid, tuple(solids), tuple(contacts), tuple(couplings), tuple(chords), assembler, x0,
                     tuple(pairs))
 
-    def _try_step(self, dt: float, predict: bool = True) -> tuple[State, AdaptedMesh, dict]:
+    def _try_step(self, dt: float, predict: bool = True, fallback: bool = False) -> tuple[State, AdaptedMesh, dict]:
         """One step from the current state (Newton started from the extrapolated state if
-        ``predict``); raises NewtonFailure / CutCellError."""
+        ``predict``, with the :data:`FALLBACK` options if ``fallback``); raises
+        NewtonFailure / CutCellError."""
         st, am = self.state, self.adapted
         t = st.t + dt
         ev0 = {k: _event_time(v) for k, v in LU_EVENTS.items()}
         t0 = perf_counter()
         sy = self._system(am, st, dt, t, predict)
         layout = sy.layout
-        res = newton.solve(sy.assembler, sy.x0, {**NEWTON, **self.cfg.petsc}, PREFIX, scales=self.scales,
+        options = {**NEWTON, **self.cfg.petsc, **(FALLBACK if fallback else {})}
+        res = newton.solve(sy.assembler, sy.x0, options, PREFIX, scales=self.scales,
                            reuse=self.reuse)
         x = res.x
         us = x[layout.field_slice("us")].copy()
@@ -449,7 +460,7 @@ class FSISimulation:
             out.history.close()
             self.reuse.close()
         if rows:
-            summ = quantities.summary(rows, perf_counter() - wall, dt0)
+            summ = {**quantities.summary(rows, perf_counter() - wall, dt0), "line_search_retries": self.retries}
             if self.comm.rank == 0:
                 io.write_json(self.out / "summary.json", summ)
             for k, v in summ.items():
@@ -457,25 +468,37 @@ class FSISimulation:
         return rows
 
     def _advance(self, dt: float) -> tuple[State, AdaptedMesh, dict]:
-        """One step from the current state, retried from the last values with Δt/2 (up to
-        ``MAX_HALVINGS`` times) when Newton or the cut fails; the last good state is
-        checkpointed before :class:`StepFailure` or :class:`SolidEscaped` is raised."""
+        """One step from the current state; when Newton fails, retried once with the
+        :data:`FALLBACK` line search, and when that or the cut fails, from the last values
+        with Δt/2 (up to ``MAX_HALVINGS`` times); the last good state is checkpointed
+        before :class:`StepFailure` or :class:`SolidEscaped` is raised."""
         where = f"last good state (t = {self.state.t:.6g}) in {self.out / 'checkpoint.h5'}"
-        attempt = 0
+        attempt, fallback = 0, False
         while True:
-            try:
-                return self._try_step(dt, predict=attempt == 0)  # a retry: no extrapolation
+            try:  # a shorter step starts from the last values: no extrapolation
+                return self._try_step(dt, predict=attempt == 0, fallback=fallback)
             except SolidEscaped as e:
                 self._write_checkpoint()
                 raise SolidEscaped(f"{e}; step {self.state.step + 1} rejected, {where}") from None
             except (newton.NewtonFailure, CutCellError) as e:
+                if isinstance(e, newton.NewtonFailure) and not fallback and self._line_search_free():
+                    self._say(f"  step {self.state.step + 1}: {e}; retrying with the "
+                              f"{FALLBACK['snes_linesearch_type']} line search")
+                    fallback = True
+                    self.retries += 1
+                    continue
                 if attempt == MAX_HALVINGS:
                     self._write_checkpoint()
                     raise StepFailure(f"step {self.state.step + 1} (t = {self.state.t + dt:.6g}) failed "
                                       f"with Δt = {dt:.3g}: {e}; stopped, {where}") from None
                 self._say(f"  step {self.state.step + 1}: {e}; retrying with Δt = {dt / 2:.3g}")
                 dt /= 2
-                attempt += 1
+                attempt, fallback = attempt + 1, False
+
+    def _line_search_free(self) -> bool:
+        """Whether neither the run file nor the command line chooses the line search."""
+        key = "snes_linesearch_type"
+        return key not in self.cfg.petsc and not PETSc.Options().hasName(PREFIX + key)
 
     def _open_output(self) -> "_Output":
         """The history and XDMF series of this run (a resumed run appends to the history

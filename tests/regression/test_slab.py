@@ -326,6 +326,31 @@ def test_step_retried_with_smaller_dt(tmp):
     assert rows[0]["dt"] < 0.02  # the first attempt failed, a halved step went through
 
 
+@pytest.mark.parametrize("own", [False, True])
+def test_failed_newton_retried_with_line_search_before_halving(tmp, monkeypatch, own):
+    """A step whose Newton fails is retried at the same Δt with ``FALLBACK``'s line search
+    (the contact's active set can cycle under full steps), and only then with Δt/2; a run
+    that chooses its own line search goes straight to Δt/2.  The first two solves are
+    made to fail."""
+    calls, solve = [], timestepping.newton.solve
+
+    def failing(assembler, x0, options, *args, **kw):
+        calls.append(options.get("snes_linesearch_type"))
+        if len(calls) <= 2:
+            raise timestepping.newton.NewtonFailure(-5, 25)
+        return solve(assembler, x0, options, *args, **kw)
+
+    monkeypatch.setattr(timestepping.newton, "solve", failing)
+    run = slab_run(Path(tmp) / f"ls{int(own)}", petsc={"snes_linesearch_type": "basic"} if own else {})
+    dt = run.time.dt
+    sim = FSISimulation(replace(run, time=time(run, dt)), MPI.COMM_SELF, verbose=False)
+    rows = sim.run(1)
+    if own:
+        assert calls == ["basic"] * 3 and rows[0]["dt"] == dt / 4 and sim.retries == 0
+    else:
+        assert calls == [None, "l2", None] and rows[0]["dt"] == dt / 2 and sim.retries == 1
+
+
 def _parallel_vs_serial(tmp, name: str, t_end: float, restart: Path | None = None) -> dict:
     """Per-field errors (``_field_errors``) of a run under COMM_WORLD against a COMM_SELF
     run of the same file on each rank.  Collective."""
