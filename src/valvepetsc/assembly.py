@@ -370,6 +370,44 @@ def recover_local(r, y, dofs, local, Minv, Alo, rows, out):
             out[q] = s
 
 
+@njit(cache=True)
+def condensed_mult(x, dofs, local, Minv, Alo, Aol, rows, frows, ys, yl):
+    """The element terms of the full Jacobian's action J x from the condensed one:
+    ys[rows[m, i]] += (A_ol (A_ll⁻¹ A_lo x_o + x_l))_i (with S x_o already in ``ys``,
+    A_oo x_o = S x_o + A_ol A_ll⁻¹ A_lo x_o) and yl[frows[m, a]] = (A_lo x_o + A_ll x_l)_a
+    of every condensed element ``m``; ``x`` the full vector (every rank)."""
+    nd = dofs.shape[1]
+    nl = local.size
+    t = np.empty(nl)  # A_lo x_o
+    z = np.empty(nl)  # A_ll⁻¹ A_lo x_o + x_l
+    other = _others(nd, local)
+    for m in range(dofs.shape[0]):
+        for a in range(nl):
+            s = 0.0
+            for j in other:
+                if dofs[m, j] >= 0:
+                    s += Alo[m, a, j] * x[dofs[m, j]]
+            t[a] = s
+        for a in range(nl):
+            z[a] = x[dofs[m, local[a]]]
+            for c in range(nl):
+                z[a] += Minv[m, a, c] * t[c]
+            q = frows[m, local[a]]
+            if q >= 0:
+                s = t[a]
+                for c in range(nl):
+                    s += Alo[m, a, local[c]] * x[dofs[m, local[c]]]
+                yl[q] = s
+        for i in range(nd):
+            q = rows[m, i]
+            if q < 0:
+                continue
+            s = 0.0
+            for a in range(nl):
+                s += Aol[m, i, a] * z[a]
+            ys[q] += s
+
+
 @dataclass(eq=False)
 class Dirichlet:
     """Rows replaced by ``x_i − g_i`` (global dof numbers and values; values may change)."""

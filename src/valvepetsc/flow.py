@@ -71,7 +71,6 @@ class FlowSimulation:
 
     def __init__(self, run: Run, comm: MPI.Comm = MPI.COMM_WORLD, verbose: bool = True):
         self.cfg, self.comm, self.verbose = run, comm, verbose
-        newton.check_options(PREFIX, {**NEWTON, **run.petsc})
         self.mesh = load_mesh(run, comm)
         self.layout = Layout(fluid_sizes(self.mesh), comm)
         try:

@@ -42,7 +42,6 @@ from petsc4py import PETSc
 import numpy as np
 
 from valvepetsc import petsc as vp
-from valvepetsc.config import ConfigError
 from valvepetsc.layout import FIELDS
 
 Reason = PETSc.SNES.ConvergedReason
@@ -203,21 +202,6 @@ class _Context:
         self.x_factor = x
         if self.theta > 0:
             self.switches = self.assembler.switches(x)
-
-
-#: line searches that apply the Jacobian (``MatMult``), which the condensed operator does
-#: not form (``-snes_linesearch_type bt`` segfaulted in ``MatMult_Python``, measured)
-NEEDS_JACOBIAN_ACTION = ("bt",)
-
-
-def check_options(prefix: str, options: Mapping[str, object] | None = None) -> None:
-    """Raise :class:`~valvepetsc.config.ConfigError` for solver options that :func:`solve`
-    cannot honour, before a run writes anything (``options`` as :func:`solve` takes them)."""
-    with vp.options(prefix, vp.DEFAULTS, options or {}) as opts:
-        ls = opts.getString(prefix + "snes_linesearch_type", "basic")
-        if ls in NEEDS_JACOBIAN_ACTION and opts.getBool(prefix + "newton_condense", True):
-            raise ConfigError(f"-{prefix}snes_linesearch_type {ls} applies the Jacobian, which the condensed "
-                              f"system does not form: add -{prefix}newton_condense false, or use basic or l2")
 
 
 class Reuse:

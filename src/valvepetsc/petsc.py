@@ -162,7 +162,9 @@ class CondensedSolver:
     """J⁻¹ of a Newton system by static condensation, as PETSc objects.  Collective.
 
     ``op`` is the operator SNES is given (a MATPYTHON shell of the full size: it holds
-    no entries and has no ``mult``); :meth:`set` loads a
+    no entries; its ``mult``, :meth:`mult`, applies the full Jacobian from the condensed
+    one and the element factors, for line searches and SNES's local-minimum check
+    after a failed line search); :meth:`set` loads a
     :class:`~valvepetsc.assembly.Jacobian` (the condensed CSR values and the element
     factors) and marks ``op`` changed.  The instance is also the context of the outer
     PCPYTHON: ``setUp`` takes the current factors and factorises the condensed matrix
@@ -184,7 +186,7 @@ class CondensedSolver:
         self.system, self.layout, self.numbering = system, layout, numbering
         self.matrix = CSRMatrix(system.pattern, comm)
         n, nloc = layout.size, numbering.n_owned
-        self.op = PETSc.Mat().createPython(((nloc, n), (nloc, n)), context=_Operator(), comm=comm)
+        self.op = PETSc.Mat().createPython(((nloc, n), (nloc, n)), context=_Operator(self), comm=comm)
         self.op.setUp()
         self.ksp = PETSc.KSP().create(comm=comm)
         self.ksp.setOptionsPrefix(prefix)
@@ -221,6 +223,26 @@ class CondensedSolver:
         self._asm.recover_local(rf, yf, s.cdofs, s.local, f.Minv, f.Alo, s.cfrows, out)
         y.setArray(out)
 
+    def mult(self, x, y) -> None:
+        """y = J x with J the full Jacobian of the last :meth:`set`:
+        J_o x = S x_o + A_ol (A_ll⁻¹ A_lo x_o + x_l), J_l x = A_lo x_o + A_ll x_l per
+        condensed element (the inverse of what :meth:`apply` does)."""
+        s, f = self.system, self._jac
+        if self._gather_r is None:
+            self._gather_r = Gather(x, self.numbering.perm)
+        xf = self._gather_r(x)
+        self.rhs.setArray(xf[s.keep[s.r0:s.r1]])
+        self.matrix.mat.mult(self.rhs, self.sol)
+        ys = self.sol.getArray().copy()
+        out = np.zeros(self.numbering.n_owned)
+        self._asm.condensed_mult(xf, s.cdofs, s.local, f.Minv, f.Alo, f.Aol, s.crows, s.cfrows, ys, out)
+        self.sol.setArray(ys)
+        yf = np.zeros(self.layout.size)
+        yf[s.keep] = self._gather_y(self.sol)
+        kept = s.index[self.numbering.owned] >= 0
+        out[kept] = yf[self.numbering.owned][kept]
+        y.setArray(out)
+
     def view(self, pc, viewer) -> None:
         viewer.printfASCII(f"static condensation: {self.system.n_condensed} element-interior dofs "
                            f"eliminated, {self.system.n} left; their solver:\n")
@@ -234,7 +256,14 @@ class CondensedSolver:
 
 
 class _Operator:
-    """MATPYTHON context of :class:`CondensedSolver`'s operator: a handle without entries."""
+    """MATPYTHON context of :class:`CondensedSolver`'s operator: no entries, the full
+    Jacobian's action by :meth:`CondensedSolver.mult`."""
+
+    def __init__(self, solver: CondensedSolver):
+        self.solver = solver
+
+    def mult(self, mat, x, y) -> None:
+        self.solver.mult(x, y)
 
 
 def create_vector(numbering, comm) -> PETSc.Vec:

@@ -146,7 +146,6 @@ class FSISimulation:
 
     def __init__(self, run: Run, comm: MPI.Comm = MPI.COMM_WORLD, verbose: bool = True):
         self.cfg, self.comm, self.verbose = run, comm, verbose
-        newton.check_options(PREFIX, {**NEWTON, **run.petsc})
         self.base = load_mesh(run, comm)
         try:
             self.wall = wall_body(self.base, run.contact.wall) if run.contact.wall else None

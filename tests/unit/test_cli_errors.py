@@ -80,19 +80,6 @@ def test_bad_fsi_input(tmp_path, case):
     assert not (tmp_path / "out").exists()
 
 
-def test_line_search_that_needs_the_jacobians_action(tmp_path):
-    """``-snes_linesearch_type bt`` applies the Jacobian, which the condensed system does not
-    form (it segfaulted in MatMult): one line naming the way out, before anything is written."""
-    f = tmp_path / "case.toml"
-    f.write_text(BASE.replace('file = "meshes/dfg_2d1.msh"', f'file = "{tmp_path}/m.msh"'))
-    p = subprocess.run([sys.executable, "-m", "valvepetsc", "run", str(f), "-flow_snes_linesearch_type", "bt"],
-                       capture_output=True, text=True, timeout=300, cwd=tmp_path)
-    lines = p.stderr.strip().splitlines()
-    assert p.returncode == 2, p.stderr
-    assert len(lines) == 1 and "newton_condense false" in lines[0], p.stderr
-    assert not (tmp_path / "out").exists()
-
-
 def test_output_folder_in_use_is_refused(tmp_path):
     out = tmp_path / "out" / "dfg_2d1"
     out.mkdir(parents=True)

@@ -62,6 +62,44 @@ def test_residual_alone_equals_the_full_evaluation():
         assert np.array_equal(asm.residual(x), F)
 
 
+def test_condensed_operator_applies_the_full_jacobian():
+    """The condensed solver's operator (what SNES holds) multiplies as the uncondensed
+    Jacobian does, to round-off: line searches and SNES's local-minimum check use it."""
+    from valvepetsc import petsc as vp
+
+    asm, _ = cavity()
+    rng = np.random.default_rng(1)
+    x, v = rng.standard_normal((2, asm.layout.size))
+    num = asm.numbering
+    full, cond = asm.system(False), asm.system(True)
+    A = vp.CSRMatrix(full.pattern, MPI.COMM_SELF)
+    A.set(asm.evaluate(x, full)[1].data)
+    solver = vp.CondensedSolver(cond, asm.layout, num, "")
+    solver.set(asm.evaluate(x, cond)[1])
+    V, W, Y = (vp.create_vector(num, MPI.COMM_SELF) for _ in range(3))
+    V.setArray(v[num.owned])
+    A.mat.mult(V, W)
+    solver.op.mult(V, Y)
+    w, y = W.getArray(), Y.getArray()
+    assert np.max(np.abs(y - w)) <= 1e-12 * np.max(np.abs(w))
+    for obj in (A.mat, V, W, Y):
+        obj.destroy()
+    solver.close()
+
+
+@pytest.mark.parametrize("line_search", ["bt", "cp"])
+def test_line_searches_that_apply_the_jacobian_run_condensed(line_search):
+    """``bt`` and ``cp`` use the operator's action (``bt`` segfaulted in MatMult when the
+    condensed operator had none): condensed, they take the uncondensed run's steps."""
+    asm, _ = cavity()
+    opts = {"snes_linesearch_type": line_search}
+    full = newton.solve(asm, np.zeros(asm.layout.size), {**opts, "newton_condense": False})
+    cond = newton.solve(asm, np.zeros(asm.layout.size), opts)
+    assert cond.its == full.its
+    assert np.allclose(cond.history, full.history, rtol=1e-6, atol=1e-14)
+    assert np.max(np.abs(cond.x - full.x)) <= 1e-12 * np.max(np.abs(full.x))
+
+
 def test_field_scales_set_each_field_tolerance():
     """A field stops at ``snes_atol`` × its own scale, whatever the others do."""
     asm, _ = cavity()
