@@ -105,6 +105,24 @@ def test_two_curves_close(case, d, smoothed, ends):
         assert np.sum(am.gamma_f_shared[1]) >= 10
 
 
+@pytest.mark.parametrize("d", [1.6 * H, 3.2 * H])
+def test_mirror_curves_give_a_mirror_mesh(d):
+    """Two mirror-image leaflets whose tips are 1.6 and 3.2 cells apart (the rings of
+    vertices that follow the ends overlap) on the mirror-symmetric base mesh: the adapted
+    mesh is mirror-symmetric, whichever curve is cut first (the ends' moves used to be
+    made one after the other, the second from where the first left the shared vertices:
+    1.7e-4 m asymmetry on the symmetric bileaflet's mesh).  Not smoothed: Eq. 17's
+    Gauss–Seidel sweeps follow the vertex numbering, which this mesh does not mirror (the
+    mirrored slab's does).  Tips within one cell fall back to one end after the other."""
+    top, bottom = mirror_tips(d)
+    for curves in ((top, bottom), (bottom, top)):
+        am = adapt(BASE, curves, 0.2, smoothing=None, ends="vertex")
+        P = np.concatenate([am.mesh.points, am.mesh.midpoints])
+        image = P * [1.0, -1.0] + [0.0, 1.0]
+        dist = np.array([np.min(np.hypot(*(P - q).T)) for q in image])
+        assert dist.max() <= 1e-13
+
+
 DATA = Path(__file__).resolve().parents[1] / "data"
 
 

@@ -54,32 +54,83 @@ def follow(P, tri, area2, vkind, locator, nptr, nidx, tptr, tidx, ends, rings=RI
     ``tri``, ``area2`` (twice the signed areas), ``vkind`` (0 interior), ``locator`` and
     the CSR vertex graphs (``nptr/nidx`` neighbours, ``tptr/tidx`` triangles) are the
     base mesh's.  Returns the vertex at each end, −1 where none moved (see the module
-    doc).
+    doc).  The ends whose moves keep their cells are moved at once, from the base
+    positions: a vertex in several rings moves by the sum of its shares of the ends'
+    moves, divided by the sum of the shares where that exceeds one, and a vertex that
+    two ends would take is taken by neither.  So the result does not depend on the order
+    of the ends (two mirror-image leaflets whose rings overlap get a mirror-image mesh).
+    Where that squashes a cell, the same with fewer rings (down to the end vertices
+    alone), and where even that does, one end after the other, each from the positions
+    the ones before left, an end whose move would squash a cell skipped.
     """
-    at = np.full(len(ends), -1, dtype=np.int64)
-    cells, _, found = locator.locate(np.asarray(ends, dtype=np.float64), tol=1e-9)
-    held = vkind != 0  # boundary vertices, and the vertices already at an end
-    for i, xe in enumerate(np.asarray(ends, dtype=np.float64)):
-        if not found[i]:
-            continue
+    ends = np.asarray(ends, dtype=np.float64)
+    cells, _, found = locator.locate(ends, tol=1e-9)
+    boundary = vkind != 0
+
+    def vertex(i, held):  # the vertex of end i: the nearest free one of its cell
         tv = tri[cells[i]]
-        free = tv[~held[tv]]
-        if len(free) == 0:
+        free = tv[~held[tv]] if found[i] else tv[:0]
+        return int(free[np.argmin(np.linalg.norm(P[free] - ends[i], axis=1))]) if len(free) else -1
+
+    def together(idx, rings):  # the moves of ends idx blended; whether they keep every cell
+        held = boundary.copy()
+        held[at[idx]] = True
+        D, W, near = np.zeros_like(P), np.zeros(len(P)), []
+        for i in idx:
+            moved, share, cells_i = _ring(P, nptr, nidx, tptr, tidx, held, at[i], rings)
+            D[moved] += share[:, None] * (ends[i] - P[at[i]])
+            W[moved] += share
+            near.append(cells_i)
+        Z = P + D / np.maximum(W, 1.0)[:, None]
+        Z[at[idx]] = ends[idx]
+        return Z, all(_keeps_area(Z, tri, area2, c) for c in near)
+
+    # each end's vertex, a vertex that two ends would take taken by neither (two
+    # mirror-image tips both nearest a vertex on the mirror line)
+    contested = boundary.copy()
+    while True:
+        at = np.array([vertex(i, contested) for i in range(len(ends))], dtype=np.int64)
+        taken, count = np.unique(at[at >= 0], return_counts=True)
+        if np.all(count == 1):
+            break
+        contested[taken[count > 1]] = True
+    alone = [i for i in np.flatnonzero(at >= 0) if together([i], rings)[1]]
+    for r in range(rings, -1, -1):  # ends whose rings overlap: smaller rings
+        Z, ok = together(alone, r)
+        if ok:
+            P[:] = Z
+            at[np.setdiff1d(np.arange(len(ends)), alone)] = -1
+            return at
+    held = boundary.copy()
+    for i in range(len(ends)):
+        at[i] = vertex(i, held)
+        if at[i] < 0:
             continue
-        w = free[np.argmin(np.linalg.norm(P[free] - xe, axis=1))]
-        layer = layers_from(np.array([w]), nptr, nidx, len(P), rings)
-        share = np.where((layer <= rings) & ~held, 1.0 - layer / (rings + 1.0), 0.0)
-        moved = np.flatnonzero(share > 0)
-        Q = P[moved] + share[moved, None] * (xe - P[w])
-        near = np.unique(np.concatenate([tidx[tptr[v]:tptr[v + 1]] for v in moved]))
+        moved, share, near = _ring(P, nptr, nidx, tptr, tidx, held, at[i], rings)
         Z = P.copy()
-        Z[moved] = Q
-        if np.all(_area2(Z, tri[near]) >= FOLLOW_AREA_RATIO * area2[near]):
-            P[moved] = Q
-            P[w] = xe
-            at[i] = w
-            held[w] = True
+        Z[moved] += share[:, None] * (ends[i] - P[at[i]])
+        Z[at[i]] = ends[i]
+        if _keeps_area(Z, tri, area2, near):
+            P[:] = Z
+            held[at[i]] = True
+        else:
+            at[i] = -1
     return at
+
+
+def _ring(P, nptr, nidx, tptr, tidx, held, w, rings):
+    """The vertices within ``rings`` edge-layers of ``w`` that are not ``held`` (nor
+    ``w``), their shares of ``w``'s move (decaying linearly with the layer), and the
+    triangles around ``w`` and them."""
+    layer = layers_from(np.array([w]), nptr, nidx, len(P), rings)
+    share = np.where((layer <= rings) & ~held, 1.0 - layer / (rings + 1.0), 0.0)
+    share[w] = 0.0
+    moved = np.flatnonzero(share > 0)
+    return moved, share[moved], np.unique(np.concatenate([tidx[tptr[v]:tptr[v + 1]] for v in [w, *moved]]))
+
+
+def _keeps_area(Z, tri, area2, cells):
+    return bool(np.all(_area2(Z, tri[cells]) >= FOLLOW_AREA_RATIO * area2[cells]))
 
 
 def _area2(X, tri):
