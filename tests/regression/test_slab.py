@@ -353,7 +353,8 @@ def test_failed_newton_retried_with_line_search_before_halving(tmp, monkeypatch,
 
 def _parallel_vs_serial(tmp, name: str, t_end: float, restart: Path | None = None) -> dict:
     """Per-field errors (``_field_errors``) of a run under COMM_WORLD against a COMM_SELF
-    run of the same file on each rank.  Collective."""
+    run of the same file on each rank, and λ^fsi split apart (``lf_means``, ``lf_saw``:
+    :func:`_split_lf`).  Collective."""
     run = slab_run(Path(tmp) / name, checkpoint=config.Checkpoint(every=1000, restart=restart))
     run = replace(run, time=time(run, t_end))
     par = FSISimulation(run, MPI.COMM_WORLD, verbose=False)
@@ -361,26 +362,39 @@ def _parallel_vs_serial(tmp, name: str, t_end: float, restart: Path | None = Non
     ser = FSISimulation(replace(run, output=Path(tmp) / f"{name}_s{MPI.COMM_WORLD.rank}"),
                         MPI.COMM_SELF, verbose=False)
     ser.run()
-    return _field_errors(_fields(ser), _fields(par))
+    a, b = _fields(ser), _fields(par)
+    n = ser.last.step.couplings[0].n_line
+    scale = float(np.ptp(a["lf"]))
+    split = {k: float(np.max(np.abs(u - v))) / scale if scale > 0 else float(np.any(u != v)) * np.inf
+             for k, u, v in zip(("lf_means", "lf_saw"), _split_lf(a["lf"], n), _split_lf(b["lf"], n))}
+    return {**_field_errors(a, b), **split}
+
+
+def _split_lf(lf: np.ndarray, n_line: int):
+    """λ^fsi (P1disc: edge, end, component) as each edge's mean, the traction the
+    fluid's P2 trace feels, and its saw-tooth, half the difference of the end values:
+    the mode no fluid test function sees (``valvepetsc.fsi``), fixed only by the solid's
+    rows and so only to their round-off.  The free-end multiplier goes with the means."""
+    e = lf[:n_line].reshape(-1, 2, 2)
+    return np.concatenate([e.mean(axis=1).ravel(), lf[n_line:]]), 0.5 * (e[:, 1] - e[:, 0]).ravel()
 
 
 @pytest.mark.mpi
 def test_parallel_equals_serial(tmp):
     """4 steps from rest under ``mpirun -n 2`` equal a COMM_SELF run to 1e-8 of each
-    field's scale (SCALES) in every field but λ^fsi, which to 1e-7 of its range (3× the
-    largest difference measured).
-    Measured (2, 3 and 4 ranks, 7 runs): ≤ 2e-10 every field but λ^fsi, positions
-    ≤ 1e-14 of H^f, λ^c = 0 in both; λ^fsi 1.5–3.4e-8 (1e-6 N/m, on the edges before the
-    tip; 6.3e-10 / 1.2e-8 / 4.3e-9 under 2 / 3 / 4 ranks on 755f484), the same with snes_atol 1e-11 as with the default 1e-9: a round-off floor, not
-    Newton's tolerance (consistent with the solid rows' round-off, ~1e-16 of their
-    G-sized stresses, passed to λ^fsi through the coupling block, whose smallest singular
-    value is 0.022 of its largest, measured).  Since the attachment edge keeps both
-    multipliers this floor is 30× higher than before (3.3e-10 of the range).  Serial
-    alone shows it: the same 4 steps with MUMPS's METIS ordering instead of AMD differ
-    from the AMD run by 1.3e-8 of the range in λ^fsi (the other fields ≤ 2.4e-10)."""
+    field's scale (SCALES) in every field and in λ^fsi's edge means, λ^fsi's saw-tooth to
+    1e-7 of λ^fsi's range.  Measured (2, 3 and 4 ranks, 16 runs): ≤ 2e-10 every field but
+    λ^fsi, positions ≤ 1e-14 of H^f, λ^c = 0 in both; λ^fsi's edge means ≤ 3.4e-10 of its
+    range, its saw-tooth 8e-9–3.9e-8 (1e-6 N/m, on the edges before the tip), the same
+    with snes_atol 1e-11 or 1e-13 as with the default 1e-9: a round-off floor, not
+    Newton's tolerance (the solid rows' round-off, ~1e-16 of their G-sized stresses,
+    passed to the mode only the solid fixes).  Serial alone shows it: the same 4 steps
+    with MUMPS's METIS or PORD ordering instead of AMD differ from the AMD run by 1.3e-8
+    of the range in the saw-tooth, 1.1e-10 in the edge means (the other fields
+    ≤ 2.4e-10)."""
     err = _parallel_vs_serial(tmp, "p", 0.004)
     _say("serial vs parallel after 4 steps from rest", err)
-    assert all(e <= (1e-7 if k == "lf" else 1e-8) for k, e in err.items()), err
+    assert all(e <= (1e-7 if k in ("lf", "lf_saw") else 1e-8) for k, e in err.items()), err
 
 
 @pytest.fixture(scope="module")
