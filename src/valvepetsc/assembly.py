@@ -327,7 +327,6 @@ def condensed_rhs(r, dofs, local, Minv, Aol, rows, rhs):
     ``r`` the full right-hand side (every rank), ``dofs`` (k, nd) the condensed elements'
     global dofs, ``rows`` their rows in ``rhs`` (−1 where not owned).
     """
-    nd = dofs.shape[1]
     nl = local.size
     z = np.empty(nl)
     for m in range(dofs.shape[0]):
@@ -336,14 +335,19 @@ def condensed_rhs(r, dofs, local, Minv, Aol, rows, rhs):
             for c in range(nl):
                 s += Minv[m, a, c] * r[dofs[m, local[c]]]
             z[a] = s
-        for i in range(nd):
-            q = rows[m, i]
-            if q < 0:
-                continue
+        _add_ol(Aol, m, z, rows, rhs, -1.0)
+
+
+@njit(cache=True)
+def _add_ol(Aol, m, z, rows, out, sign):
+    """out[rows[m, i]] += sign (A_ol z)_i over the owned rows of condensed element m."""
+    for i in range(rows.shape[1]):
+        q = rows[m, i]
+        if q >= 0:
             s = 0.0
-            for a in range(nl):
+            for a in range(z.size):
                 s += Aol[m, i, a] * z[a]
-            rhs[q] -= s
+            out[q] += sign * s
 
 
 @njit(cache=True)
@@ -398,14 +402,7 @@ def condensed_mult(x, dofs, local, Minv, Alo, Aol, rows, frows, ys, yl):
                 for c in range(nl):
                     s += Alo[m, a, local[c]] * x[dofs[m, local[c]]]
                 yl[q] = s
-        for i in range(nd):
-            q = rows[m, i]
-            if q < 0:
-                continue
-            s = 0.0
-            for a in range(nl):
-                s += Aol[m, i, a] * z[a]
-            ys[q] += s
+        _add_ol(Aol, m, z, rows, ys, 1.0)
 
 
 @dataclass(eq=False)
