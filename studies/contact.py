@@ -2,6 +2,7 @@
 under shifts of the leaflet by fractions of an element (issue 9, acceptance 4).
 
     .venv/bin/python studies/contact.py [--only 5.1|5.2] [--t-end T] [--levels 0,1,2] [--perturb EPS]
+                                        [--dt-scale S] [--dt-halvings K]
 
 5.1 (``runs/slab_contact.toml``): the paper's base mesh and the base meshes refined 2× and
 4× (``geometry.slab`` sizes h_zone, h_far halved per level), the leaflet at its place, and
@@ -9,11 +10,15 @@ on the paper's mesh the leaflet (attachment and tip) moved by +0.3 and +0.6 mm i
 5.2 (``runs/mitral_coarse+.toml``): the coarse+ mesh, the leaflet moved by 0, +0.3, +0.6 mm.
 Both, at the leaflet's place, also with the inlet's load (every boundary profile's amplitude)
 scaled by 1 ± ``--perturb`` (default 1e-6): the spread of physically identical runs, the
-yardstick against which the shift spread is read.
+yardstick against which the shift spread is read.  ``--dt-halvings K`` adds, at the leaflet's
+place, the runs with Δt/2 … Δt/2^K (the time discretisation's share); ``--dt-scale S`` runs the
+whole study at the run files' Δt × S (e.g. the shift test at Δt/2).
 Printed per run: contact intervals (from the first step with an active contact node to the
 first step without one, see the README), peak Δp, Newton iterations, Δt halvings and the mean leak (history's
 ``leak``, the section flux less the volume the coupled side sweeps) within 10 ms of the peak
-Δp, as a share of the largest inflow; then the spreads.  The muscle's A and stop move with the
+Δp, as a share of the largest inflow; then the spreads: of the first contact and the last
+release, and of each contact episode (intervals less than ``CHATTER`` = 5 ms apart joined: a
+tip chattering on the wall at a release is one episode) where the runs have as many.  The muscle's A and stop move with the
 leaflet (5.2), so a shift is a translation of the whole structure against the fluid mesh.
 Every run writes its own folder under ``out/contact_study/`` (history, summary); a finished run is
 not run again (delete its folder to redo it).
@@ -38,13 +43,18 @@ from valvepetsc.timestepping import FSISimulation  # noqa: E402
 
 OUT = Path("out/contact_study")
 SHIFTS = (0.0, 3e-4, 6e-4)  # m, the issue's +0.3 and +0.6 mm
+EXPERIMENTS = (("5.1", "runs/slab_contact.toml", "slab"), ("5.2", "runs/mitral_coarse+.toml", "mitral_coarse+"))
 
 
 def case(path: str, name: str, dx: float = 0.0, level: int = 0, t_end: float | None = None,
-         load: float = 1.0):
+         load: float = 1.0, dt_scale: float = 1.0):
     """The run file ``path`` with the leaflet moved by ``dx``, the base mesh refined
-    ``level`` times (5.1's slab builder only) and every boundary profile times ``load``."""
+    ``level`` times (5.1's slab builder only), every boundary profile times ``load`` and
+    Δt times ``dt_scale`` (``name`` then suffixed with the Δt)."""
     run = config.load(path)
+    if dt_scale != 1.0:
+        run = replace(run, time=replace(run.time, dt=run.time.dt * dt_scale))
+        name = f"{name}_dt{run.time.dt:g}"
     if load != 1.0:
         def scaled(p):
             return p and replace(p, amplitude=p.amplitude * load)
@@ -76,6 +86,22 @@ def result(run) -> dict:
             "newton": s["newton_its_mean"], "halvings": s.get("halvings", 0), "wall_s": s["wall_time_s"]}
 
 
+#: contact intervals closer than this (s) are one episode (the tip's chatter at a release)
+CHATTER = 5e-3
+
+
+def episodes(starts, ends, gap: float = CHATTER) -> list[tuple[float, float]]:
+    """Contact intervals (start, end; an open last one ends at inf) joined where the
+    contact was off for less than ``gap``."""
+    out = []
+    for a, b in zip(starts, list(ends) + [float("inf")] * (len(starts) - len(ends))):
+        if out and a - out[-1][1] < gap:
+            out[-1] = (out[-1][0], b)
+        else:
+            out.append((a, b))
+    return out
+
+
 def spread(rows: list[dict], title: str) -> None:
     """Print the runs and the spread of their contact times and peak Δp."""
     print(f"\n{title}")
@@ -85,24 +111,39 @@ def spread(rows: list[dict], title: str) -> None:
         print(f"{r['name']:>22} {str([round(t, 4) for t in r['contact_starts']]):>26} "
               f"{str([round(t, 4) for t in r['contact_ends']]):>22} {r['dp_max']:12.2f} {r['newton']:7.2f} "
               f"{r['halvings']:6d} {r['leak_peak']:6.2%}")
-    n = min(len(r["contact_starts"]) for r in rows)
-    for k in range(n):
-        t = [r["contact_starts"][k] for r in rows]
-        print(f"  contact start {k + 1}: spread {1e3 * (max(t) - min(t)):.1f} ms")
-    n = min(len(r["contact_ends"]) for r in rows)
-    for k in range(n):
-        t = [r["contact_ends"][k] for r in rows]
-        print(f"  contact end {k + 1}: spread {1e3 * (max(t) - min(t)):.1f} ms")
+    eps = [episodes(r["contact_starts"], r["contact_ends"]) for r in rows]
+    print(f"  contact episodes (intervals less than {1e3 * CHATTER:g} ms apart joined): "
+          + " | ".join(", ".join(f"{a:.4g}-{b:.4g}" for a, b in e) for e in eps))
+    for what, k in (("first contact", 0), ("last release", -1)):
+        t = [e[k][k] for e in eps if e]
+        if len(t) == len(rows):
+            print(f"  {what}: spread {1e3 * (max(t) - min(t)):.1f} ms")
+    if len({len(e) for e in eps}) == 1:
+        for k in range(len(eps[0])):
+            for j, what in ((0, "start"), (1, "end")):
+                t = [e[k][j] for e in eps]
+                print(f"  episode {k + 1} {what}: spread {1e3 * (max(t) - min(t)):.1f} ms")
+    else:
+        print(f"  the runs have {sorted({len(e) for e in eps})} episodes: no pairwise comparison")
     dp = [r["dp_max"] for r in rows]
     print(f"  peak dp: spread {(max(dp) - min(dp)) / (sum(dp) / len(dp)):.2%}")
 
 
-def perturbed(path: str, stem: str, first: dict, eps: float, t_end: float | None) -> list[dict]:
+def perturbed(path: str, stem: str, first: dict, eps: float, t_end: float | None, dt_scale: float) -> list[dict]:
     """The run ``first`` (the leaflet at its place) beside the same file with its load
     times 1 + eps and 1 − eps: physically the same run, so their spread is what the
     discretisation and the dynamics make of a perturbation that size."""
-    rows = [first] + [result(case(path, f"{stem}_load{s * eps:+g}", t_end=t_end, load=1 + s * eps)) for s in (1, -1)]
+    rows = [first] + [result(case(path, f"{stem}_load{s * eps:+g}", t_end=t_end, load=1 + s * eps, dt_scale=dt_scale))
+                      for s in (1, -1)]
     spread(rows, f"{stem}, the leaflet at its place, load times 1, 1 + {eps:g}, 1 - {eps:g}")
+    return rows
+
+
+def halved(path: str, stem: str, first: dict, k: int, t_end: float | None, dt_scale: float) -> list[dict]:
+    """The run ``first`` beside the same file with Δt/2, …, Δt/2^k: the time
+    discretisation's share of the figures (backward Euler, first order)."""
+    rows = [first] + [result(case(path, stem, t_end=t_end, dt_scale=dt_scale * 0.5 ** j)) for j in range(1, k + 1)]
+    spread(rows, f"{stem}, the leaflet at its place, dt / {', '.join(str(2 ** j) for j in range(k + 1))}")
     return rows
 
 
@@ -113,29 +154,31 @@ def main() -> None:
     ap.add_argument("--levels", default="0,1,2", help="5.1 refinement levels to run")
     ap.add_argument("--perturb", type=float, default=1e-6,
                     help="relative change of the load for the reproducibility runs (0: none)")
+    ap.add_argument("--dt-scale", type=float, default=1.0, help="every run at the run file's dt times this")
+    ap.add_argument("--dt-halvings", type=int, default=0, help="also dt/2 ... dt/2^K at the leaflet's place")
     a = ap.parse_args()
+    if not a.dt_scale > 0 or a.dt_halvings < 0:
+        ap.error("--dt-scale must be > 0 and --dt-halvings >= 0")
     OUT.mkdir(parents=True, exist_ok=True)
     report = {}
-    if a.only in (None, "5.1"):
-        shifts = [result(case("runs/slab_contact.toml", f"slab_dx{dx * 1e3:g}mm", dx, t_end=a.t_end))
-                  for dx in SHIFTS]
-        levels = [int(k) for k in a.levels.split(",")]
-        refined = [shifts[0] if k == 0 else
-                   result(case("runs/slab_contact.toml", f"slab_l{k}", level=k, t_end=a.t_end))
-                   for k in levels]
-        spread(shifts, "5.1, paper's mesh, leaflet moved by 0, +0.3, +0.6 mm")
-        spread(refined, f"5.1, base mesh refined {', '.join(str(2 ** k) + 'x' for k in levels)}")
-        report["5.1"] = {"shifts": shifts, "refined": refined}
+    ds = a.dt_scale
+    for key, path, stem in EXPERIMENTS:
+        if a.only not in (None, key):
+            continue
+        shifts = [result(case(path, f"{stem}_dx{dx * 1e3:g}mm", dx, t_end=a.t_end, dt_scale=ds)) for dx in SHIFTS]
+        where = "paper's mesh" if key == "5.1" else "coarse+ mesh"
+        spread(shifts, f"{key}, {where}, leaflet moved by 0, +0.3, +0.6 mm")
+        report[key] = {"shifts": shifts}
+        if key == "5.1":
+            levels = [int(k) for k in a.levels.split(",")]
+            refined = [shifts[0] if k == 0 else result(case(path, f"{stem}_l{k}", level=k, t_end=a.t_end, dt_scale=ds))
+                       for k in levels]
+            spread(refined, f"5.1, base mesh refined {', '.join(str(2 ** k) + 'x' for k in levels)}")
+            report[key]["refined"] = refined
         if a.perturb:
-            report["5.1 perturbed"] = perturbed("runs/slab_contact.toml", "slab", shifts[0], a.perturb, a.t_end)
-    if a.only in (None, "5.2"):
-        rows = [result(case("runs/mitral_coarse+.toml", f"mitral_coarse+_dx{dx * 1e3:g}mm", dx, t_end=a.t_end))
-                for dx in SHIFTS]
-        spread(rows, "5.2, coarse+ mesh, leaflet moved by 0, +0.3, +0.6 mm")
-        report["5.2"] = rows
-        if a.perturb:
-            report["5.2 perturbed"] = perturbed("runs/mitral_coarse+.toml", "mitral_coarse+", rows[0], a.perturb,
-                                                a.t_end)
+            report[f"{key} perturbed"] = perturbed(path, stem, shifts[0], a.perturb, a.t_end, ds)
+        if a.dt_halvings:
+            report[f"{key} dt"] = halved(path, f"{stem}_dx0mm", shifts[0], a.dt_halvings, a.t_end, ds)
     if MPI.COMM_WORLD.rank == 0:
         (OUT / "study.json").write_text(json.dumps(report, indent=1))
 
