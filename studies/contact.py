@@ -13,15 +13,18 @@ scaled by 1 ± ``--perturb`` (default 1e-6): the spread of physically identical 
 yardstick against which the shift spread is read.  ``--dt-halvings K`` adds, at the leaflet's
 place, the runs with Δt/2 … Δt/2^K (the time discretisation's share); ``--dt-scale S`` runs the
 whole study at the run files' Δt × S (e.g. the shift test at Δt/2).
-Printed per run: contact intervals (from the first step with an active contact node to the
-first step without one, see the README), peak Δp, Newton iterations, Δt halvings and the mean leak (history's
-``leak``, the section flux less the volume the coupled side sweeps) within 10 ms of the peak
-Δp, as a share of the largest inflow; then the spreads: of the first contact and the last
-release, and of each contact episode (intervals less than ``CHATTER`` = 5 ms apart joined: a
-tip chattering on the wall at a release is one episode) where the runs have as many.  The muscle's A and stop move with the
-leaflet (5.2), so a shift is a translation of the whole structure against the fluid mesh.
-Every run writes its own folder under ``out/contact_study/`` (history, summary); a finished run is
-not run again (delete its folder to redo it).
+
+Printed per run: contact intervals (from the first step with an active contact node to the first
+step without one, see the README), peak Δp, Newton iterations, Δt halvings and the mean leak
+(history's ``leak``, the section flux less the volume the coupled side sweeps) within 10 ms of the
+peak Δp, as a share of the largest inflow; then the spreads: of the first contact and the last
+release, and of each contact episode (intervals less than ``CHATTER`` = 5 ms apart joined: a tip
+chattering on the wall at a release is one episode) where the runs have as many. The muscle's A and
+stop move with the leaflet (5.2), so a shift is a translation of the whole structure against the
+fluid mesh. Every run writes its own folder under ``out/contact_study/`` (history, summary); a
+finished run is not run again (delete its folder to redo it). Each group's histories are overlaid in
+a figure there (``slab_shifts.png``, ``slab_meshes.png``, ``slab_load.png``, ``slab_dx0mm_dt.png``,
+``mitral_coarse+_…``).
 """
 
 from __future__ import annotations
@@ -38,7 +41,7 @@ import petsc4py
 petsc4py.init(sys.argv[:1])
 from mpi4py import MPI  # noqa: E402
 
-from valvepetsc import config  # noqa: E402
+from valvepetsc import config, figures  # noqa: E402
 from valvepetsc.timestepping import FSISimulation  # noqa: E402
 
 OUT = Path("out/contact_study")
@@ -83,7 +86,8 @@ def result(run) -> dict:
     return {"leak_peak": float(h["leak"][peak].mean() / np.abs(h["q_in"]).max()),
             "name": run.name, "steps": s["steps"], "contact_starts": s.get("contact_starts", []),
             "contact_ends": s.get("contact_ends", []), "dp_max": s["dp_max"],
-            "newton": s["newton_its_mean"], "halvings": s.get("halvings", 0), "wall_s": s["wall_time_s"]}
+            "newton": s["newton_its_mean"], "halvings": s.get("halvings", 0), "wall_s": s["wall_time_s"],
+            "dir": str(run.output)}
 
 
 #: contact intervals closer than this (s) are one episode (the tip's chatter at a release)
@@ -102,8 +106,12 @@ def episodes(starts, ends, gap: float = CHATTER) -> list[tuple[float, float]]:
     return out
 
 
-def spread(rows: list[dict], title: str) -> None:
-    """Print the runs and the spread of their contact times and peak Δp."""
+def spread(rows: list[dict], title: str, png: str) -> None:
+    """Print the runs and the spread of their contact times and peak Δp; their histories
+    overlaid in ``OUT / png``."""
+    if MPI.COMM_WORLD.rank == 0:
+        figures.fig_compare({r["name"]: figures.read_history(Path(r["dir"]) / "history.csv") for r in rows},
+                            title, OUT / png)
     print(f"\n{title}")
     print(f"{'run':>22} {'contact starts (s)':>26} {'ends (s)':>22} {'dp_max (Pa)':>12} {'Newton':>7} {'halved':>6} "
           f"{'leak':>6}")
@@ -135,7 +143,7 @@ def perturbed(path: str, stem: str, first: dict, eps: float, t_end: float | None
     discretisation and the dynamics make of a perturbation that size."""
     rows = [first] + [result(case(path, f"{stem}_load{s * eps:+g}", t_end=t_end, load=1 + s * eps, dt_scale=dt_scale))
                       for s in (1, -1)]
-    spread(rows, f"{stem}, the leaflet at its place, load times 1, 1 + {eps:g}, 1 - {eps:g}")
+    spread(rows, f"{stem}, the leaflet at its place, load times 1, 1 + {eps:g}, 1 - {eps:g}", f"{stem}_load.png")
     return rows
 
 
@@ -143,7 +151,8 @@ def halved(path: str, stem: str, first: dict, k: int, t_end: float | None, dt_sc
     """The run ``first`` beside the same file with Δt/2, …, Δt/2^k: the time
     discretisation's share of the figures (backward Euler, first order)."""
     rows = [first] + [result(case(path, stem, t_end=t_end, dt_scale=dt_scale * 0.5 ** j)) for j in range(1, k + 1)]
-    spread(rows, f"{stem}, the leaflet at its place, dt / {', '.join(str(2 ** j) for j in range(k + 1))}")
+    spread(rows, f"{stem}, the leaflet at its place, dt / {', '.join(str(2 ** j) for j in range(k + 1))}",
+           f"{stem}_dt.png")
     return rows
 
 
@@ -167,13 +176,14 @@ def main() -> None:
             continue
         shifts = [result(case(path, f"{stem}_dx{dx * 1e3:g}mm", dx, t_end=a.t_end, dt_scale=ds)) for dx in SHIFTS]
         where = "paper's mesh" if key == "5.1" else "coarse+ mesh"
-        spread(shifts, f"{key}, {where}, leaflet moved by 0, +0.3, +0.6 mm")
+        spread(shifts, f"{key}, {where}, leaflet moved by 0, +0.3, +0.6 mm", f"{stem}_shifts.png")
         report[key] = {"shifts": shifts}
         if key == "5.1":
             levels = [int(k) for k in a.levels.split(",")]
             refined = [shifts[0] if k == 0 else result(case(path, f"{stem}_l{k}", level=k, t_end=a.t_end, dt_scale=ds))
                        for k in levels]
-            spread(refined, f"5.1, base mesh refined {', '.join(str(2 ** k) + 'x' for k in levels)}")
+            spread(refined, f"5.1, base mesh refined {', '.join(str(2 ** k) + 'x' for k in levels)}",
+                   f"{stem}_meshes.png")
             report[key]["refined"] = refined
         if a.perturb:
             report[f"{key} perturbed"] = perturbed(path, stem, shifts[0], a.perturb, a.t_end, ds)

@@ -185,6 +185,26 @@ def fig_history(h: dict, out: Path) -> None:
     plt.close(fig)
 
 
+def fig_compare(histories: dict[str, dict], title: str, out: Path) -> None:
+    """Several runs' histories overlaid (a study's shifts, meshes or time steps): tip
+    position, active contact nodes and pressure drop against time."""
+    fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    for label, h in histories.items():
+        axes[0].plot(h["t"], h["tip_x"] * 100, lw=0.9, label=label)
+        axes[1].plot(h["t"], h["tip_y"] * 1e3, lw=0.9)
+        axes[2].step(h["t"], h["contact_active"], lw=0.9, where="post")
+        axes[3].plot(h["t"], h["dp"], lw=0.9)
+    for ax, what in zip(axes, ("tip x (cm)", "tip y (mm)", "active contact nodes", "Δp (Pa)")):
+        ax.set_ylabel(what)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    axes[0].set_title(title, fontsize=9)
+    axes[3].set_xlabel("t (s)")
+    fig.tight_layout()
+    fig.savefig(out, dpi=150)
+    plt.close(fig)
+
+
 def _mesh_of(snap: dict):
     from valvepetsc.mesh import TriMesh
 
