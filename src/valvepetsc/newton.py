@@ -45,17 +45,26 @@ from valvepetsc import petsc as vp
 from valvepetsc.layout import FIELDS
 
 Reason = PETSc.SNES.ConvergedReason
+#: Newton has entered a cycle when each of the last p residual norms repeats the one p
+#: iterations before to ``CYCLE_RTOL`` (p ≤ ``CYCLE_PERIOD``): the semismooth
+#: contact's active set flipping (5.2 coarse+ at 0.624 s: period 4 from iteration 5,
+#: ‖F‖ 3.00, 2.44, 5.32, 7.64, …, measured).  The solve then stops as diverged at once
+#: (there at iteration 12 instead of 25), so the caller's retry does not wait for
+#: ``snes_max_it``.
+CYCLE_PERIOD, CYCLE_RTOL = 4, 1e-3
 #: the fields whose change moves the Jacobian (the factorisation-reuse safeguard)
 STATE_FIELDS = ("uf", "us")
 
 
 class NewtonFailure(RuntimeError):
-    """SNES diverged: ``reason`` is PETSc's converged reason (< 0), ``its`` the iterations."""
+    """SNES diverged: ``reason`` is PETSc's converged reason (< 0), ``its`` the iterations,
+    ``cycle`` the period of the residual cycle that stopped it (0: none)."""
 
-    def __init__(self, reason: int, its: int):
-        self.reason, self.its = reason, its
+    def __init__(self, reason: int, its: int, cycle: int = 0):
+        self.reason, self.its, self.cycle = reason, its, cycle
         names = {v: k for k, v in vars(Reason).items() if isinstance(v, int)}
-        super().__init__(f"Newton diverged ({names.get(reason, reason)}) after {its} iterations")
+        why = f"a cycle of period {cycle}" if cycle else names.get(reason, reason)
+        super().__init__(f"Newton diverged ({why}) after {its} iterations")
 
 
 @dataclass
@@ -85,6 +94,7 @@ class _FieldTest:
         self.divtol = opts.getReal(prefix + "snes_divergence_tolerance", 1e4)  # PETSc's default
         self.norms: list[np.ndarray] = []
         self.converged = np.zeros(len(self.scale), dtype=bool)
+        self.cycle = 0  # the period of the cycle that stopped the solve
 
     def field_norms(self, F: np.ndarray) -> np.ndarray:
         local = np.bincount(self.field, F * F, minlength=len(self.names))
@@ -95,6 +105,7 @@ class _FieldTest:
         nf = self.field_norms(snes.getFunction()[0].getArray(readonly=True))
         if its == 0:
             self.norms.clear()
+            self.cycle = 0
         self.norms.append(nf)
         if not np.all(np.isfinite(nf)):
             return Reason.DIVERGED_FNORM_NAN
@@ -111,7 +122,17 @@ class _FieldTest:
             return Reason.CONVERGED_SNORM_RELATIVE
         if self.divtol > 0 and fnorm > self.divtol * np.sqrt(np.sum(self.norms[0] ** 2)):
             return Reason.DIVERGED_DTOL
-        return Reason.ITERATING
+        self.cycle = self._period()
+        return Reason.DIVERGED_MAX_IT if self.cycle else Reason.ITERATING
+
+    def _period(self) -> int:
+        """The period p ≤ CYCLE_PERIOD with which the last p norms repeat the p before
+        (module's ``CYCLE_RTOL``), 0 if none."""
+        n = np.sqrt(np.sum(np.array(self.norms) ** 2, axis=1))  # ‖F‖ (converged fields: round-off)
+        for p in range(2, CYCLE_PERIOD + 1):
+            if len(n) > 2 * p and np.all(np.abs(n[-p:] - n[-2 * p:-p]) <= CYCLE_RTOL * n[-p:]):
+                return p
+        return 0
 
     def contraction(self) -> float:
         """max over the unconverged fields of ‖F_f‖ / ‖F_f‖ one iteration earlier."""
@@ -295,5 +316,5 @@ def solve(assembler, x0: np.ndarray, options: Mapping[str, object] | None = None
     if reason < 0:
         if reuse is not None:  # a failed factorisation would stay failed in the kept analysis
             reuse.close()
-        raise NewtonFailure(reason, its)
+        raise NewtonFailure(reason, its, test.cycle)
     return NewtonResult(x, its, np.array(history), timings, fields)

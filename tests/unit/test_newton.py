@@ -147,3 +147,17 @@ def test_a_non_finite_iterate_is_an_infinite_step():
         warnings.simplefilter("error")
         assert newton._Context._relative_step(ctx, np.array([np.inf, 1.0, 1.0, 1.0])) == np.inf
         assert newton._Context._relative_step(ctx, np.array([1.0, 1.0, 1.0, 1.5])) == 0.5 / np.hypot(1.0, 1.5)
+
+
+def test_a_residual_cycle_is_found():
+    """The period of a repeating residual history (5.2 coarse+ at 0.624 s, measured:
+    period 4, the contact's active set flipping), and none in a converging, a stagnating
+    but changing, or a too short one."""
+    cycle = [19.3, 282.2, 35.4, 18.3, 7.63, 3.0129, 2.437072, 5.323253, 7.637745,
+             3.002513, 2.437010, 5.323259, 7.637745, 3.002513]
+    period = newton._FieldTest._period
+    assert period(SimpleNamespace(norms=[np.array([v]) for v in cycle])) == 4
+    assert period(SimpleNamespace(norms=[np.array([v, 1e-14 * (-1) ** i]) for i, v in enumerate(cycle)])) == 4
+    assert period(SimpleNamespace(norms=[np.array([v]) for v in cycle[:9]])) == 0
+    assert period(SimpleNamespace(norms=[np.array([10.0 ** -k]) for k in range(12)])) == 0
+    assert period(SimpleNamespace(norms=[np.array([1.0 - 0.01 * k]) for k in range(12)])) == 0
