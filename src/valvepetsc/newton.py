@@ -49,7 +49,7 @@ Reason = PETSc.SNES.ConvergedReason
 #: iterations before to ``CYCLE_RTOL`` (p ≤ ``CYCLE_PERIOD``): the semismooth
 #: contact's active set flipping (5.2 coarse+ at 0.624 s: period 4 from iteration 5,
 #: ‖F‖ 3.00, 2.44, 5.32, 7.64, …, measured).  The solve then stops as diverged at once
-#: (there at iteration 12 instead of 25), so the caller's retry does not wait for
+#: (there after 13 iterations instead of 25), so the caller's retry does not wait for
 #: ``snes_max_it``.
 CYCLE_PERIOD, CYCLE_RTOL = 4, 1e-3
 #: the fields whose change moves the Jacobian (the factorisation-reuse safeguard)

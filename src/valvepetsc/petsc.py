@@ -233,10 +233,9 @@ class CondensedSolver:
         xf = self._gather_r(x)
         self.rhs.setArray(xf[s.keep[s.r0:s.r1]])
         self.matrix.mat.mult(self.rhs, self.sol)
-        ys = self.sol.getArray().copy()
         out = np.zeros(self.numbering.n_owned)
-        self._asm.condensed_mult(xf, s.cdofs, s.local, f.Minv, f.Alo, f.Aol, s.crows, s.cfrows, ys, out)
-        self.sol.setArray(ys)
+        self._asm.condensed_mult(xf, s.cdofs, s.local, f.Minv, f.Alo, f.Aol, s.crows, s.cfrows,
+                                 self.sol.getArray(), out)  # S x_o, completed in place
         yf = np.zeros(self.layout.size)
         yf[s.keep] = self._gather_y(self.sol)
         kept = s.index[self.numbering.owned] >= 0

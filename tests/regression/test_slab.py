@@ -225,16 +225,16 @@ def _fields(sim) -> dict:
     return {k: np.asarray(v, dtype=np.float64).ravel() for k, v in out.items()}
 
 
-def _field_errors(ref: dict, other: dict) -> dict:
-    """max |other − ref| over each field, divided by its scale (SCALES, else the range of
-    ``ref``'s field; a zero range gives 0 for equal fields and inf otherwise)."""
+def _field_errors(ref: dict, other: dict, scales: dict = SCALES) -> dict:
+    """max |other − ref| over each field, divided by its scale (``scales``, else the range
+    of ``ref``'s field; a zero range gives 0 for equal fields and inf otherwise)."""
     assert ref.keys() == other.keys()
     err = {}
     for k, a in ref.items():
         b = other[k]
         assert a.shape == b.shape, f"{k}: {a.shape} vs {b.shape}"
         d = float(np.max(np.abs(a - b), initial=0.0))
-        s = SCALES.get(k, float(np.ptp(a)) if a.size else 0.0)
+        s = scales.get(k, float(np.ptp(a)) if a.size else 0.0)
         err[k] = d / s if s > 0 else (0.0 if d == 0 else np.inf)
     return err
 
@@ -364,10 +364,8 @@ def _parallel_vs_serial(tmp, name: str, t_end: float, restart: Path | None = Non
     ser.run()
     a, b = _fields(ser), _fields(par)
     n = ser.last.step.couplings[0].n_line
-    scale = float(np.ptp(a["lf"]))
-    split = {k: float(np.max(np.abs(u - v))) / scale if scale > 0 else float(np.any(u != v)) * np.inf
-             for k, u, v in zip(("lf_means", "lf_saw"), _split_lf(a["lf"], n), _split_lf(b["lf"], n))}
-    return {**_field_errors(a, b), **split}
+    sa, sb = (dict(zip(("lf_means", "lf_saw"), _split_lf(f["lf"], n))) for f in (a, b))
+    return {**_field_errors(a, b), **_field_errors(sa, sb, dict.fromkeys(sa, float(np.ptp(a["lf"]))))}
 
 
 def _split_lf(lf: np.ndarray, n_line: int):
