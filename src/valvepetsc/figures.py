@@ -348,8 +348,9 @@ def bileaflet_study(run_dir: Path, run_file: Path, out: Path) -> dict:
     the other's boundary polygon: independent of the contact code), λ on active nodes,
     leakage while closed (the section's flux minus the barrier's, :func:`barrier_flux`, at
     the saved configurations in contact; against the instantaneous inflow, which is small
-    once closed, and against the peak inflow before the first contact), separation after
-    the last contact."""
+    once closed, against the peak inflow before the first contact and over the cycle, and
+    summed: the leaked volume against the inflow's while closed), separation after the
+    last contact."""
     h = read_history(run_dir / "history.csv")
     t = h["t"]
     snaps = [read_snapshot(p) for p in sorted((run_dir / "snapshots").glob("*.h5"))]
@@ -383,6 +384,13 @@ def bileaflet_study(run_dir: Path, run_file: Path, out: Path) -> dict:
            "leak_over_inflow_closed_max": float(leak.max()) if shut.any() else None,
            "leak_closed_over_peak_inflow_max": float(np.abs(leak_q).max() / q_peak) if shut.any() else None,
            "leak_closed_over_peak_inflow_mean": float(np.abs(leak_q).mean() / q_peak) if shut.any() else None,
+           # the volume through the closed valve against the volume in over the same
+           # configurations (acceptance 3's reading), and the largest leak against the
+           # cycle's peak inflow (the open valve's flow)
+           "leak_volume_over_inflow_volume_closed": float(np.abs(leak_q).sum() / np.abs(h["q_in"][row][shut]).sum())
+           if shut.any() else None,
+           "leak_closed_over_cycle_peak_inflow_max": float(np.abs(leak_q).max() / np.abs(h["q_in"]).max())
+           if shut.any() else None,
            "closed_configurations": int(shut.sum()),
            "distance_after_last_contact_min": float(dist[after].min()) if after.any() else None,
            "distance_end": float(dist[-1]), "dp_max": float(np.nanmax(h["dp"])),

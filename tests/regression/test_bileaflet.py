@@ -1,8 +1,9 @@
-"""The symmetric bileaflet, short (issue 13): 5.1 on the mirrored mesh with its leaflet's
-mirror image instead of the axis, Δt = 4 ms (halved by the time loop where Newton fails at
-the contact onset) to the first leaflet–leaflet contact and past it, against the 5.1
-half-model's reference history (tests/data/reference_slab.npz, the same Δt): the tip path
-of both leaflets, the contact start, no penetration, λ ≥ 0."""
+"""The symmetric bileaflet, short (issue 13, acceptance 1 and 2 in brief): 5.1 on the
+mirrored mesh with its leaflet's mirror image instead of the axis, against the 5.1 half
+model run alongside, both at Δt = 1 ms to 0.048 s (past the first leaflet–leaflet
+contact, 0.0445 s, and past the time the frictionless tip-on-tip contact has grown the
+mirror asymmetry to 1 % H^f, 0.0475 s): up to then the tip paths of both leaflets, the
+contact start and peak Δp; over the run no penetration and λ ≥ 0."""
 
 from dataclasses import replace
 from pathlib import Path
@@ -14,43 +15,58 @@ from mpi4py import MPI
 from valvepetsc import config, geometry
 from valvepetsc.timestepping import FSISimulation
 
-DATA = Path(__file__).resolve().parents[1] / "data"
 H_F = 0.02  # 5.1's channel height: the half-model's scale of positions
+T_END = 0.048
 
 
-@pytest.fixture(scope="module")
-def history(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("bileaflet")
-    run = config.load("runs/bileaflet_symmetric.toml")
+def _history(path: str, tmp: Path, mirror: bool):
+    run = config.load(path)
     geometry.build(run.mesh.build, tmp / "slab.msh")
-    run = replace(run, mesh=config.MeshSpec(tmp / "slab.msh", mirror=run.mesh.mirror),
-                  output=tmp / "out", snapshots=(), time=replace(run.time, dt=4e-3, t_end=0.05))
+    mesh = config.MeshSpec(tmp / "slab.msh", mirror=run.mesh.mirror if mirror else None)
+    run = replace(run, mesh=mesh, output=tmp / "out", snapshots=(),
+                  time=replace(run.time, dt=1e-3, t_end=T_END))
     rows = FSISimulation(run, MPI.COMM_SELF, verbose=False).run()
     return {k: np.array([r[k] for r in rows], float) for k in rows[0]}
 
 
-def test_mirrored_mesh_and_leaflets(history):
-    """Before contact both leaflets follow the half-model's leaflet, mirror images."""
-    ref = np.load(DATA / "reference_slab.npz")
-    b = history
+@pytest.fixture(scope="module")
+def histories(tmp_path_factory):
+    """(bileaflet, half model), the bileaflet cut where its mirror asymmetry passes 1 % H^f."""
+    bil = _history("runs/bileaflet_symmetric.toml", tmp_path_factory.mktemp("bileaflet"), True)
+    half = _history("runs/slab_contact.toml", tmp_path_factory.mktemp("half"), False)
+    asym = np.hypot(bil["tip_x"] - bil["tip_x_1"], bil["tip_y"] + bil["tip_y_1"]) / H_F
+    print(f"mirror asymmetry of the tips {asym.max():.2e} H_f at most, "
+          f"beyond 1 % from t = {bil['t'][asym > 0.01][0] if (asym > 0.01).any() else None}")
+    return bil, half, asym <= 0.01
+
+
+def _pairs(h):
+    """The suffixes of the history's pair columns ("", "_1", …)."""
+    return [k[len("pair_active"):] for k in h if k.startswith("pair_active")]
+
+
+def test_tips_follow_the_half_model(histories):
+    """Acceptance 1: both tips within 1 % H^f of the half model's while mirror images."""
+    b, half, sym = histories
     for x, y in ((b["tip_x"], b["tip_y"]), (b["tip_x_1"], -b["tip_y_1"])):
-        dx = np.interp(ref["t"], b["t"], x) - ref["tip_x"]
-        dy = np.interp(ref["t"], b["t"], y) - ref["tip_y"]
-        # measured 2.5e-3 (top), 2.7e-3 (bottom) H_f up to t = 0.048
-        assert np.hypot(dx, dy).max() <= 0.01 * H_F
+        off = np.hypot(x - np.interp(b["t"], half["t"], half["tip_x"]), y - np.interp(b["t"], half["t"], half["tip_y"]))
+        print(f"tip {off[sym].max() / H_F:.2%} H_f from the half model's")
+        assert off[sym].max() <= 0.01 * H_F  # measured 0.41 % (top), 0.39 % (bottom)
 
 
-def test_contact_starts_with_the_half_models(history):
-    ref = np.load(DATA / "reference_slab.npz")
-    b = history
-    t_ref = ref["t"][ref["contact_active"] > 0][0]
-    t_bil = b["t"][b["pair_active"] > 0][0]
-    assert abs(t_bil - t_ref) <= 2e-3  # the same step here (0.044 s)
-    assert b["pair_active"][-1] > 0  # and still in contact at 0.05 s
+def test_contact_and_peak_dp_with_the_half_models(histories):
+    b, half, sym = histories
+    t_half = half["t"][half["contact_active"] > 0][0]
+    t_bil = b["t"][sum(b["pair_active" + k] for k in _pairs(b)) > 0][0]
+    dp, dp_half = b["dp"][sym].max(), half["dp"][half["t"] <= b["t"][sym][-1] + 1e-9].max()
+    print(f"contact from {t_bil:.4f} s (half model {t_half:.4f} s), peak dp {dp:.2f} Pa (half model {dp_half:.2f})")
+    assert abs(t_bil - t_half) <= 2e-3  # measured 0.5 ms
+    assert abs(dp / dp_half - 1) <= 0.02  # measured +1.9 % (92.86 against 91.10 Pa; the single mortar pass: +6.6 %)
 
 
-def test_no_penetration_and_lambda_nonnegative(history):
-    b = history
-    on = b["pair_active"] > 0
-    assert np.nanmin(b["pair_gap_min"]) >= -1e-6 * H_F
-    assert np.all(b["pair_lambda_min"][on] >= 0.0)
+def test_no_penetration_and_lambda_nonnegative(histories):
+    b, _, _ = histories
+    for k in _pairs(b):
+        on = b["pair_active" + k] > 0
+        assert np.nanmin(b["pair_gap_min" + k]) >= -1e-6 * H_F
+        assert np.all(b["pair_lambda_min" + k][on] >= 0.0)

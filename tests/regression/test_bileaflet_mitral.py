@@ -1,7 +1,8 @@
 """The asymmetric bileaflet mitral valve, short (issue 13, acceptance 2, 3 and 5 in brief):
-runs/bileaflet_mitral.toml to t = 0.14 s with Δt = 2 ms, over its closing — the posterior's
+runs/bileaflet_mitral.toml to t = 0.18 s with Δt = 2 ms, over its closing — the posterior's
 tip lands on the anterior's downstream face (node to segment: away from the anterior's
-ends), no posterior node inside the anterior, λ ≥ 0 on active nodes, and the valve holds:
+ends), no node of either leaflet inside the other (the run file's two passes), λ ≥ 0 on
+active nodes, and the valve holds:
 the flux through the section minus what the barrier (the posterior and the anterior up to
 the contact) pushes stays below a regression bound (the full cycle and its figures:
 ``make bileaflet``)."""
@@ -13,7 +14,7 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from valvepetsc import config, figures
+from valvepetsc import config, figures, post
 from valvepetsc.timestepping import FSISimulation
 
 RUN = Path("runs/bileaflet_mitral.toml")
@@ -29,7 +30,7 @@ def closing(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("bileaflet_mitral")
     run = config.load(RUN)
     run = replace(run, mesh=replace(run.mesh, file=tmp / "m.msh"), output=tmp / "out", snapshots=(),
-                  time=replace(run.time, dt=2e-3, t_end=0.14, save_every=1))
+                  time=replace(run.time, dt=2e-3, t_end=0.18, save_every=1))
     rows = FSISimulation(run, MPI.COMM_SELF, verbose=False).run()
     return run, {k: np.array([r[k] for r in rows], float) for k in rows[0]}, tmp / "out"
 
@@ -39,12 +40,30 @@ def test_the_posterior_tip_closes_on_the_anterior_face(closing):
     on = h["pair_active"] > 0
     print(f"contact from {h['t'][on][0]:.3f} s, posterior gap >= {np.nanmin(h['pair_gap_min']):.2e} m, "
           f"lambda >= {np.nanmin(h['pair_lambda_min'][on]):.3g} Pa, tip x {h['tip_x'][on].min():.4f}..{h['tip_x'][on].max():.4f}")
-    assert 0.1 <= h["t"][on][0] <= 0.12 and on[-5:].all()  # measured from 0.106 s
+    assert 0.1 <= h["t"][on][0] <= 0.12  # measured from 0.106 s
+    # the tip rocks between its corners, lifting off for a step now and then: in contact
+    # at 82 % of the steps after the first (measured)
+    assert on[np.argmax(on):].mean() >= 0.75
     assert np.nanmin(h["pair_gap_min"]) >= -1e-6 * H_F
     assert np.all(h["pair_lambda_min"][on] >= 0.0)
     # node to segment: the posterior's tip is well inside the anterior's span (its tip
     # 5.5 cm, its annulus 8 cm), not at an end
     assert np.all((h["tip_x"][on] > 0.062) & (h["tip_x"][on] < 0.075))
+
+
+def test_neither_leaflet_enters_the_other(closing):
+    """Every saved configuration, each leaflet's boundary nodes against the other's
+    quadratic boundary (independent of the contact code; acceptance 2's 1e-6 H^f)."""
+    _, _, out = closing
+    _, xs, _, cells = figures.read_solid_series(out)
+    depth = []
+    for x in xs:
+        a, b = post.solid_outlines(x, cells, samples=8)
+        na, nb = (o[:-1] for o in post.solid_outlines(x, cells))
+        depth.append((post.depth_inside(na, b).max(), post.depth_inside(nb, a).max()))
+    depth = np.max(depth, axis=0) / H_F
+    print(f"posterior nodes inside the anterior {depth[0]:.2e} H_f, anterior nodes inside the posterior {depth[1]:.2e}")
+    assert depth.max() <= 1e-6  # measured 9.0e-8 / 0
 
 
 def test_the_closed_valve_holds(closing):

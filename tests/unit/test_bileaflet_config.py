@@ -18,7 +18,7 @@ def with_(tmp_path, old, new):
     return f
 
 
-PAIRS = "pairs = [[1, 0]]"  # the run file's
+PAIRS = 'pairs = [[1, 0], [0, 1, ["tip"]]]'  # the run file's
 
 
 @pytest.mark.parametrize("pairs, message", [
@@ -37,7 +37,7 @@ def test_bad_pairs(tmp_path, pairs, message):
 
 def test_bad_gap(tmp_path):
     with pytest.raises(config.ConfigError, match="gap: 'nodal' is not one of node, mortar"):
-        config.load(with_(tmp_path, 'gap = "mortar"', 'gap = "nodal"'))
+        config.load(with_(tmp_path, 'gap = "node"', 'gap = "nodal"'))
 
 
 def test_mirror_across_an_unknown_or_vertical_part(tmp_path):
@@ -51,6 +51,6 @@ def test_mirror_across_an_unknown_or_vertical_part(tmp_path):
 
 def test_pair_with_the_slave_parts(tmp_path):
     """[slave, master, parts]: the slave's γ^c of that pair (the master's tip corners)."""
-    run = config.load(with_(tmp_path, PAIRS, 'pairs = [[1, 0], [0, 1, ["tip"]]]'))
+    run = config.load(with_(tmp_path, PAIRS, 'pairs = [[1, 0], [0, 1, "tip"]]'))
     assert run.contact.pairs == ((1, 0, None), (0, 1, ("tip",)))
     assert config.load(with_(tmp_path, PAIRS, "pairs = [[1, 0]]")).contact.pairs == ((1, 0, None),)
