@@ -368,7 +368,8 @@ def bileaflet_study(run_dir: Path, run_file: Path, out: Path) -> dict:
         depth.append((post.depth_inside(na, b).max(), post.depth_inside(nb, a).max()))
         dist.append(post.polyline_distance(a, b).min())
     depth, dist = np.array(depth).reshape(-1, 2), np.array(dist)
-    closed = h["pair_active"] > 0
+    pairs = [k[len("pair_active"):] for k in h if k.startswith("pair_active")]  # "", "_1", …: every pass
+    closed = sum(h["pair_active" + k] for k in pairs) > 0
     shut = closed[row]
     leak_q = (h["q_section"][row] - barrier)[shut]
     leak = np.abs(leak_q) / np.maximum(np.abs(h["q_in"][row][shut]), 1e-300)
@@ -378,8 +379,9 @@ def bileaflet_study(run_dir: Path, run_file: Path, out: Path) -> dict:
     after = ts > last
     res = {"contact_first": float(t[closed][0]) if closed.any() else None, "contact_last": float(last),
            "depth_inside_max_over_H": (depth.max(axis=0) / height).tolist(),  # leaflet 0's nodes, 1's
-           "slave_gap_min_over_H": float(np.nanmin(h["pair_gap_min"]) / height),
-           "lambda_min_active": float(np.nanmin(h["pair_lambda_min"][closed])) if closed.any() else None,
+           "slave_gap_min_over_H": float(min(np.nanmin(h["pair_gap_min" + k]) for k in pairs) / height),
+           "lambda_min_active": float(min(np.nanmin(h["pair_lambda_min" + k][h["pair_active" + k] > 0], initial=np.inf)
+                                          for k in pairs)) if closed.any() else None,
            "leak_over_inflow_closed_mean": float(leak.mean()) if shut.any() else None,
            "leak_over_inflow_closed_max": float(leak.max()) if shut.any() else None,
            "leak_closed_over_peak_inflow_max": float(np.abs(leak_q).max() / q_peak) if shut.any() else None,
@@ -427,7 +429,7 @@ def bileaflet_study(run_dir: Path, run_file: Path, out: Path) -> dict:
     fig, axes = plt.subplots(4, 1, figsize=(7, 9), sharex=True)
     axes[0].plot(t, h["dp"])
     axes[0].set_ylabel("Δp (Pa)")
-    axes[1].plot(t, h["pair_force"])
+    axes[1].plot(t, sum(h["pair_force" + k] for k in pairs))
     axes[1].set_ylabel("contact force Σλ (Pa)")
     axes[2].semilogy(ts, np.maximum(dist, 1e-9) * 1e3, label="distance between the leaflets")
     axes[2].set_ylabel("mm")
