@@ -2,7 +2,7 @@
 under shifts of the leaflet by fractions of an element (issue 9, acceptance 4).
 
     .venv/bin/python studies/contact.py [--only 5.1|5.2] [--t-end T] [--levels 0,1,2] [--perturb EPS]
-                                        [--dt-scale S] [--dt-halvings K]
+                                        [--dt-scale S] [--dt-halvings K] [--clearance C]
 
 5.1 (``runs/slab_contact.toml``): the paper's base mesh and the base meshes refined 2× and
 4× (``geometry.slab`` sizes h_zone, h_far halved per level), the leaflet at its place, and
@@ -12,7 +12,8 @@ Both, at the leaflet's place, also with the inlet's load (every boundary profile
 scaled by 1 ± ``--perturb`` (default 1e-6): the spread of physically identical runs, the
 yardstick against which the shift spread is read.  ``--dt-halvings K`` adds, at the leaflet's
 place, the runs with Δt/2 … Δt/2^K (the time discretisation's share); ``--dt-scale S`` runs the
-whole study at the run files' Δt × S (e.g. the shift test at Δt/2).
+whole study at the run files' Δt × S (e.g. the shift test at Δt/2); ``--clearance C`` runs it
+with ``[contact] clearance = C`` (m).
 
 Printed per run: contact intervals (from the first step with an active contact node to the first
 step without one, see the README), peak Δp, Newton iterations, Δt halvings and the mean leak
@@ -50,14 +51,18 @@ EXPERIMENTS = (("5.1", "runs/slab_contact.toml", "slab"), ("5.2", "runs/mitral_c
 
 
 def case(path: str, name: str, dx: float = 0.0, level: int = 0, t_end: float | None = None,
-         load: float = 1.0, dt_scale: float = 1.0):
+         load: float = 1.0, dt_scale: float = 1.0, clearance: float | None = None):
     """The run file ``path`` with the leaflet moved by ``dx``, the base mesh refined
-    ``level`` times (5.1's slab builder only), every boundary profile times ``load`` and
-    Δt times ``dt_scale`` (``name`` then suffixed with the Δt)."""
+    ``level`` times (5.1's slab builder only), every boundary profile times ``load``,
+    Δt times ``dt_scale`` and the contact's clearance ``clearance`` (``name`` then suffixed
+    with the Δt and the clearance)."""
     run = config.load(path)
     if dt_scale != 1.0:
         run = replace(run, time=replace(run.time, dt=run.time.dt * dt_scale))
         name = f"{name}_dt{run.time.dt:g}"
+    if clearance is not None:
+        run = replace(run, contact=replace(run.contact, clearance=clearance))
+        name = f"{name}_clear{clearance * 1e6:g}um"
     if load != 1.0:
         def scaled(p):
             return p and replace(p, amplitude=p.amplitude * load)
@@ -137,20 +142,21 @@ def spread(rows: list[dict], title: str, png: str) -> None:
     print(f"  peak dp: spread {(max(dp) - min(dp)) / (sum(dp) / len(dp)):.2%}")
 
 
-def perturbed(path: str, stem: str, first: dict, eps: float, t_end: float | None, dt_scale: float) -> list[dict]:
+def perturbed(path: str, stem: str, first: dict, eps: float, opts: dict) -> list[dict]:
     """The run ``first`` (the leaflet at its place) beside the same file with its load
-    times 1 + eps and 1 − eps: physically the same run, so their spread is what the
-    discretisation and the dynamics make of a perturbation that size."""
-    rows = [first] + [result(case(path, f"{stem}_load{s * eps:+g}", t_end=t_end, load=1 + s * eps, dt_scale=dt_scale))
-                      for s in (1, -1)]
+    times 1 + eps and 1 − eps (``opts``: the study's :func:`case` options): physically the
+    same run, so their spread is what the discretisation and the dynamics make of a
+    perturbation that size."""
+    rows = [first] + [result(case(path, f"{stem}_load{s * eps:+g}", load=1 + s * eps, **opts)) for s in (1, -1)]
     spread(rows, f"{stem}, the leaflet at its place, load times 1, 1 + {eps:g}, 1 - {eps:g}", f"{stem}_load.png")
     return rows
 
 
-def halved(path: str, stem: str, first: dict, k: int, t_end: float | None, dt_scale: float) -> list[dict]:
+def halved(path: str, stem: str, first: dict, k: int, opts: dict) -> list[dict]:
     """The run ``first`` beside the same file with Δt/2, …, Δt/2^k: the time
     discretisation's share of the figures (backward Euler, first order)."""
-    rows = [first] + [result(case(path, stem, t_end=t_end, dt_scale=dt_scale * 0.5 ** j)) for j in range(1, k + 1)]
+    rows = [first] + [result(case(path, stem, **{**opts, "dt_scale": opts["dt_scale"] * 0.5 ** j}))
+                      for j in range(1, k + 1)]
     spread(rows, f"{stem}, the leaflet at its place, dt / {', '.join(str(2 ** j) for j in range(k + 1))}",
            f"{stem}_dt.png")
     return rows
@@ -165,32 +171,36 @@ def main() -> None:
                     help="relative change of the load for the reproducibility runs (0: none)")
     ap.add_argument("--dt-scale", type=float, default=1.0, help="every run at the run file's dt times this")
     ap.add_argument("--dt-halvings", type=int, default=0, help="also dt/2 ... dt/2^K at the leaflet's place")
+    ap.add_argument("--clearance", type=float, default=None,
+                    help="every run with this [contact] clearance [m] (README, 'When contact starts')")
     a = ap.parse_args()
-    if not a.dt_scale > 0 or a.dt_halvings < 0:
-        ap.error("--dt-scale must be > 0 and --dt-halvings >= 0")
+    if not a.dt_scale > 0 or a.dt_halvings < 0 or (a.clearance is not None and a.clearance < 0):
+        ap.error("--dt-scale must be > 0, --dt-halvings and --clearance >= 0")
     OUT.mkdir(parents=True, exist_ok=True)
     report = {}
-    ds = a.dt_scale
+    opts = {"t_end": a.t_end, "dt_scale": a.dt_scale, "clearance": a.clearance}
     for key, path, stem in EXPERIMENTS:
         if a.only not in (None, key):
             continue
-        shifts = [result(case(path, f"{stem}_dx{dx * 1e3:g}mm", dx, t_end=a.t_end, dt_scale=ds)) for dx in SHIFTS]
+        shifts = [result(case(path, f"{stem}_dx{dx * 1e3:g}mm", dx, **opts)) for dx in SHIFTS]
         where = "paper's mesh" if key == "5.1" else "coarse+ mesh"
         spread(shifts, f"{key}, {where}, leaflet moved by 0, +0.3, +0.6 mm", f"{stem}_shifts.png")
         report[key] = {"shifts": shifts}
         if key == "5.1":
             levels = [int(k) for k in a.levels.split(",")]
-            refined = [shifts[0] if k == 0 else result(case(path, f"{stem}_l{k}", level=k, t_end=a.t_end, dt_scale=ds))
+            refined = [shifts[0] if k == 0 else result(case(path, f"{stem}_l{k}", level=k, **opts))
                        for k in levels]
             spread(refined, f"5.1, base mesh refined {', '.join(str(2 ** k) + 'x' for k in levels)}",
                    f"{stem}_meshes.png")
             report[key]["refined"] = refined
         if a.perturb:
-            report[f"{key} perturbed"] = perturbed(path, stem, shifts[0], a.perturb, a.t_end, ds)
+            report[f"{key} perturbed"] = perturbed(path, stem, shifts[0], a.perturb, opts)
         if a.dt_halvings:
-            report[f"{key} dt"] = halved(path, f"{stem}_dx0mm", shifts[0], a.dt_halvings, a.t_end, ds)
+            report[f"{key} dt"] = halved(path, f"{stem}_dx0mm", shifts[0], a.dt_halvings, opts)
     if MPI.COMM_WORLD.rank == 0:
-        (OUT / "study.json").write_text(json.dumps(report, indent=1))
+        tag = (f"_dt{a.dt_scale:g}" if a.dt_scale != 1.0 else "") + \
+            (f"_clear{a.clearance * 1e6:g}um" if a.clearance is not None else "")
+        (OUT / f"study{tag}.json").write_text(json.dumps(report, indent=1))  # one per set of options
 
 
 if __name__ == "__main__":

@@ -59,7 +59,7 @@ def step_row(cfg: Run, base: TriMesh, bodies: Sequence[Body], mesh: TriMesh, x: 
         if sy.contacts:
             lam, delta, active = sy.contacts[i].state(x)
             r.update(contact_active=int(active.sum()), contact_force=float(lam[active].sum()),
-                     gap_min=float(delta.min()))
+                     gap_min=float(delta.min()) + cfg.contact.clearance)  # to the wall itself
         else:
             r.update(contact_active=0, contact_force=0.0, gap_min=float("nan"))
         force = sy.couplings[i].force(x[sy.layout.block("lf", i)]) if sy.couplings \

@@ -153,6 +153,7 @@ class FSISimulation:
                 self.wall_tangent = np.array([self.wall.normal[1], -self.wall.normal[0]])
                 e = self.base.points[self.base.edges[self.base.boundary_edges(run.contact.wall)]] @ self.wall_tangent
                 self.wall_edges = (e.min(axis=1), e.max(axis=1))
+                self.contact_wall = self._clearance_wall(run)
             for bc in run.bcs:
                 self.base.tag(bc.boundary)
         except MeshError as e:
@@ -230,6 +231,18 @@ class FSISimulation:
                 raise ConfigError(f"{self.cfg.path}: solid: {e}") from None
             raise
 
+    def _clearance_wall(self, run: Run) -> HalfPlane:
+        """The plane Eq. 15's gap is measured to: the wall moved into the fluid by ``[contact]
+        clearance``.  A free end resting there must lie within the film rule's reach, or
+        the film under it would stay open."""
+        c, w = run.contact.clearance, self.wall
+        reach = run.cutcell.film * float(np.min(self.wall_edges[1] - self.wall_edges[0]))
+        if c and not c < reach:
+            raise ConfigError(f"{run.path}: contact.clearance = {c:g} m must be below cutcell.film × the "
+                              f"shortest edge of '{run.contact.wall}' ({reach:g} m), or the fluid film under "
+                              "a resting tip stays open")
+        return HalfPlane(tuple(np.asarray(w.point) + c * np.asarray(w.normal)), w.normal)
+
     def _closed_film(self, P: np.ndarray) -> np.ndarray:
         """γ^s's points ``P`` with its free end (the last point) moved onto the contact wall
         where the gap is below ``[cutcell] film`` × the length of the wall's edge there: the
@@ -263,7 +276,7 @@ class FSISimulation:
         for term in naturals:
             term.t = t
         solids = [SolidTerm(b.mesh, b.spec.G, layout, st.xs[b.nodes], dt, body=i) for i, b in enumerate(B)]
-        contacts = [ContactTerm(b.mesh, b.spec.contact_parts, self.wall, layout, cfg.contact.scaling or b.spec.G,
+        contacts = [ContactTerm(b.mesh, b.spec.contact_parts, self.contact_wall, layout, cfg.contact.scaling or b.spec.G,
                                 st.xs[b.nodes], dt, solid=i) for i, b in enumerate(B)] if self.wall else []
         chords = [ChordTerm(layout, b.tip, st.xs[b.nodes], st.a[i], b.spec.muscle.A[1], b.ell, b.spec.muscle.stop,
                             b.spec.muscle.scaling or b.spec.G, dt, body=i)

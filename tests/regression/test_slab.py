@@ -310,6 +310,34 @@ def test_first_release_independent_of_place(tmp):
     assert abs(peaks[1] - peaks[0]) <= 0.02 * np.mean(peaks)
 
 
+def test_contact_clearance_holds_the_nodes_off_the_wall(tmp):
+    """``[contact] clearance`` = c: Eq. 15's gap is measured to the wall moved by c into
+    the fluid, so the active nodes rest at c from the axis (the history's ``gap_min`` is
+    to the axis itself), and contact starts no later than without it."""
+    c = 5e-6  # below 5.1's film reach, 0.01 × its shortest axis edge (1.25 mm)
+    run = slab_run(Path(tmp) / "clear")
+    run = replace(run, time=time(run, 0.047), contact=replace(run.contact, clearance=c))
+    sim = FSISimulation(run, MPI.COMM_SELF, verbose=False)
+    states = _record_contact(sim)
+    rows = sim.run()
+    on = [k for k, r in enumerate(rows) if r["contact_active"] > 0]
+    assert on and rows[on[0]]["t"] <= 0.045 + 1e-9  # measured from 0.045 s (0.045 s without)
+    for k in on:
+        lam, delta, active = states[k]
+        assert np.abs(delta[active]).max() <= 1e-12 * H_F  # on the moved plane
+        assert abs(rows[k]["gap_min"] - c) <= 1e-12 * H_F  # c from the axis
+    term, x = sim.last.step.contacts[0], sim.last.x  # the last step: the nodes themselves
+    y = term.positions(x)[term.state(x)[2], 1]
+    assert len(y) and np.abs(y - c).max() <= 1e-12 * H_F  # the axis is y = 0
+
+
+def test_clearance_beyond_the_film_rule_is_refused(tmp):
+    run = slab_run(Path(tmp) / "clear2")
+    run = replace(run, contact=replace(run.contact, clearance=2e-5))  # reach 1.25e-5 m
+    with pytest.raises(config.ConfigError, match="contact.clearance = 2e-05 m must be below cutcell.film"):
+        FSISimulation(run, MPI.COMM_SELF, verbose=False)
+
+
 def test_newton_failure_stops_cleanly(tmp):
     run = slab_run(Path(tmp) / "f")
     run = replace(run, time=time(run, 0.002), petsc={"snes_max_it": 1, "snes_atol": 1e-30})

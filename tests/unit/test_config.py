@@ -113,3 +113,15 @@ def test_bad_leaflet_shape(tmp_path, shape, message):
     assert ATTACH_TIP in SLAB
     with pytest.raises(config.ConfigError, match=message):
         write(tmp_path, SLAB.replace(ATTACH_TIP, shape))
+
+
+def test_contact_clearance(tmp_path):
+    """``[contact] clearance``: a length (µm as ``um``), ≥ 0, and only with a contact wall."""
+    wall = 'wall = "axis"'
+    assert write(tmp_path, SLAB.replace(wall, f'{wall}\nclearance = "10 um"')).contact.clearance == pytest.approx(1e-5)
+    assert write(tmp_path, SLAB).contact.clearance == 0.0
+    for table, message in ((f'{wall}\nclearance = "-1 um"', "contact.clearance: must be ≥ 0"),
+                           (f'{wall}\nclearance = "1 nm"', "unknown unit 'nm' for a length"),
+                           ('clearance = "1 um"', "contact.clearance: needs a contact wall")):
+        with pytest.raises(config.ConfigError, match=message):
+            write(tmp_path, SLAB.replace(wall, table))

@@ -21,3 +21,13 @@ def test_chatter_joins_into_one_episode():
 
 def test_an_open_last_interval_ends_at_infinity():
     assert contact.episodes([0.1, 0.5], [0.2]) == [(0.1, 0.2), (0.5, float("inf"))]
+
+
+def test_case_options_reach_the_run():
+    """A study case carries the leaflet's shift (the muscle's A and stop with it, 5.2), Δt's
+    scale and the contact clearance, and its name says the last two."""
+    run = contact.case("runs/mitral_coarse+.toml", "m", 3e-4, dt_scale=0.5, clearance=1e-5)
+    (s,) = run.leaflets
+    assert run.name == "m_dt0.0005_clear10um" and run.time.dt == 5e-4 and run.contact.clearance == 1e-5
+    assert s.attach[0] == pytest.approx(0.0803) and s.muscle.A[0] == pytest.approx(0.0903)
+    assert s.muscle.stop == pytest.approx(0.1103)

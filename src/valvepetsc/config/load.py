@@ -369,7 +369,10 @@ def load(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Run:
         ct = top.sub("contact", {})
         extra["contact"] = Contact(ct.get("wall", None, str),
                                    _pairs(ct.get("pairs", [], list), len(extra["leaflets"]), f"{ct.where}.pairs"),
-                                   ct.get("gap", "node", str), ct.q("scaling", "pressure", None, positive=True))
+                                   ct.get("gap", "node", str), ct.q("scaling", "pressure", None, positive=True),
+                                   ct.q("clearance", "length", 0.0, nonnegative=True))
+        if extra["contact"].clearance and extra["contact"].wall is None:
+            raise ConfigError(f"{ct.where}.clearance: needs a contact wall (its 'wall' key)")
         if extra["contact"].gap not in GAPS:
             raise ConfigError(f"{ct.where}.gap: '{extra['contact'].gap}' is not one of {', '.join(GAPS)}")
         ct.done()

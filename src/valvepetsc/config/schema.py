@@ -175,7 +175,12 @@ class Contact:
     #: (:mod:`valvepetsc.contact_pair`)
     pairs: tuple[tuple[int, int, tuple[str, ...] | None], ...] = ()
     gap: str = "node"  # the pairs' gap rows: "node" (collocated, §4.3) or "mortar"
-    scaling: float | None = None  # complementarity c of Eq. 15's row, default G (moves no
+    scaling: float | None = None  # complementarity c of Eq. 15's row, default G (moves no converged state)
+    #: the solid's contact holds γ^c this far from the wall (m): Eq. 15's gap is measured to
+    #: the wall moved into the fluid by it, so contact starts before a squeeze film thinner
+    #: than the mesh can resolve decides when (README, "When contact starts"); 0 (default):
+    #: on the wall, as the paper's
+    clearance: float = 0.0
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ class ConfigError(ValueError):
 
 
 UNITS: Mapping[str, Mapping[str, float]] = MappingProxyType({
-    "length": {"m": 1.0, "cm": 1e-2, "mm": 1e-3},
+    "length": {"m": 1.0, "cm": 1e-2, "mm": 1e-3, "um": 1e-6},
     "time": {"s": 1.0, "ms": 1e-3},
     "velocity": {"m/s": 1.0, "cm/s": 1e-2, "mm/s": 1e-3},
     "pressure": {"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "mmHg": 133.322387415},
