@@ -92,8 +92,9 @@ bileaflet: install          ## asymmetric bileaflet mitral valve under 5.2's pul
 	$(PY) -m valvepetsc run runs/bileaflet_mitral.toml $(ARGS)
 	$(PY) -m valvepetsc.figures out/bileaflet_mitral --bileaflet runs/bileaflet_mitral.toml
 
-bileaflet-symmetric: install ## 5.1 mirrored: two leaflets closing on each other, one cycle (issue 13)
+bileaflet-symmetric: install ## 5.1 mirrored: two leaflets closing on each other, one cycle, then its figures (issue 13)
 	$(PY) -m valvepetsc run runs/bileaflet_symmetric.toml $(ARGS)
+	$(PY) -m valvepetsc.figures out/bileaflet_symmetric --bileaflet runs/bileaflet_symmetric.toml
 
 mirror-adapt: install       ## the adapter on 5.1's approach and contact, mirrored (studies/mirror_adapt.py)
 	$(PY) studies/mirror_adapt.py $(ARGS)
