@@ -2,18 +2,22 @@
 factorisation vs triangular solves (PETSc log events), at three mesh sizes, and the
 triangles each rank assembled.
 
-    .venv/bin/python bench/bench_fluid.py [--sizes coarse,medium,fine]
+    .venv/bin/python bench/bench_fluid.py [--sizes coarse,medium,fine] [PETSc options]
     mpirun -n 2 .venv/bin/python bench/bench_fluid.py --sizes 460k   # issue 11's case
 """
 
 import argparse
+import sys
 import tempfile
 from pathlib import Path
 from time import perf_counter
 
 import petsc4py
 
-petsc4py.init()
+ap = argparse.ArgumentParser()
+ap.add_argument("--sizes", default="coarse,medium,fine")
+ARGS, PETSC_ARGS = ap.parse_known_args()  # the rest: PETSc options
+petsc4py.init([sys.argv[0], *PETSC_ARGS])
 from mpi4py import MPI  # noqa: E402
 from petsc4py import PETSc  # noqa: E402
 
@@ -34,16 +38,13 @@ def event_time(names):
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--sizes", default="coarse,medium,fine")
-    args, _ = ap.parse_known_args()  # the rest: PETSc options (petsc4py.init)
     PETSc.Log.begin()
     comm = MPI.COMM_WORLD
     run = config.load("runs/dfg_2d1.toml")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = comm.bcast(tmp)  # rank 0's folder: it writes the meshes
-        for size in args.sizes.split(","):
+        for size in ARGS.sizes.split(","):
             path = Path(tmp) / f"{size}.msh"
             if comm.rank == 0:
                 geometry.dfg(path, **SIZES[size])
