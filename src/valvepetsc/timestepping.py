@@ -236,8 +236,10 @@ class FSISimulation:
         clearance``.  A free end resting there must lie within the film rule's reach, or
         the film under it would stay open."""
         c, w = run.contact.clearance, self.wall
+        if not c:
+            return w
         reach = run.cutcell.film * float(np.min(self.wall_edges[1] - self.wall_edges[0]))
-        if c and not c < reach:
+        if not c < reach:
             raise ConfigError(f"{run.path}: contact.clearance = {c:g} m must be below cutcell.film × the "
                               f"shortest edge of '{run.contact.wall}' ({reach:g} m), or the fluid film under "
                               "a resting tip stays open")
