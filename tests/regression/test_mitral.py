@@ -33,3 +33,30 @@ def test_muscle_stops_at_the_wall(tmp_path):
     assert np.abs(err).max() <= 1e-6 * H_F
     assert np.all(gap[on] <= 1e-9 * H_F)  # on the stop means at it
     assert all(r["dt"] == run.time.dt for r in rows)
+
+
+def test_second_closure_independent_of_place_with_clearance(tmp_path):
+    """Issue 9, acceptance 4 on 5.2's coarse+ mesh, in brief: with ``[contact] clearance`` =
+    10 µm the second closure (the face settling on the axis) starts at the same step for
+    the leaflet at its place and moved by +0.3 and +0.6 mm (Δt = 0.5 ms; measured 0.1695 s
+    in all three).  Without the clearance the squeeze film under the face decides it:
+    0.1775 / 0.1775 / 0.1805 s, after this test's end."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "studies"))
+    import contact as study
+
+    run = config.load("runs/mitral_coarse+.toml")
+    geometry.build(run.mesh.build, tmp_path / "m.msh")
+    starts = []
+    for dx in study.SHIFTS:
+        r = study.case("runs/mitral_coarse+.toml", f"m{dx}", dx, t_end=0.172, dt_scale=0.5, clearance=1e-5)
+        r = replace(r, mesh=config.MeshSpec(tmp_path / "m.msh"), output=tmp_path / f"out{dx}")
+        rows = FSISimulation(r, MPI.COMM_SELF, verbose=False).run()
+        on = np.array([row["contact_active"] > 0 for row in rows])
+        t = np.array([row["t"] for row in rows])
+        second = t[1:][on[1:] & ~on[:-1] & (t[1:] > 0.15)]  # contact switching on after the first release
+        assert len(second), f"no second closure by 0.172 s at +{dx * 1e3:g} mm"
+        starts.append(second[0])
+    print("second closure at", starts)
+    assert max(starts) - min(starts) <= 1e-3
