@@ -25,7 +25,7 @@ stop move with the leaflet (5.2), so a shift is a translation of the whole struc
 fluid mesh. Every run writes its own folder under ``out/contact_study/`` (history, summary); a
 finished run is not run again (delete its folder to redo it). Each group's histories are overlaid in
 a figure there (``slab_shifts.png``, ``slab_meshes.png``, ``slab_load.png``, ``slab_dx0mm_dt.png``,
-``mitral_coarse+_…``).
+``mitral_coarse+_…``; a study run with ``--dt-scale`` or ``--clearance`` puts those options in its figures' and report's names).
 """
 
 from __future__ import annotations
@@ -142,23 +142,24 @@ def spread(rows: list[dict], title: str, png: str) -> None:
     print(f"  peak dp: spread {(max(dp) - min(dp)) / (sum(dp) / len(dp)):.2%}")
 
 
-def perturbed(path: str, stem: str, first: dict, eps: float, opts: dict) -> list[dict]:
+def perturbed(path: str, stem: str, first: dict, eps: float, opts: dict, tag: str) -> list[dict]:
     """The run ``first`` (the leaflet at its place) beside the same file with its load
     times 1 + eps and 1 − eps (``opts``: the study's :func:`case` options): physically the
     same run, so their spread is what the discretisation and the dynamics make of a
-    perturbation that size."""
+    perturbation that size.  ``tag`` marks the figure's name with the study's options."""
     rows = [first] + [result(case(path, f"{stem}_load{s * eps:+g}", load=1 + s * eps, **opts)) for s in (1, -1)]
-    spread(rows, f"{stem}, the leaflet at its place, load times 1, 1 + {eps:g}, 1 - {eps:g}", f"{stem}_load.png")
+    spread(rows, f"{stem}, the leaflet at its place, load times 1, 1 + {eps:g}, 1 - {eps:g}", f"{stem}{tag}_load.png")
     return rows
 
 
-def halved(path: str, stem: str, first: dict, k: int, opts: dict) -> list[dict]:
+def halved(path: str, stem: str, first: dict, k: int, opts: dict, tag: str) -> list[dict]:
     """The run ``first`` beside the same file with Δt/2, …, Δt/2^k: the time
-    discretisation's share of the figures (backward Euler, first order)."""
+    discretisation's share of the figures (backward Euler, first order); ``tag`` as in
+    :func:`perturbed`."""
     rows = [first] + [result(case(path, stem, **{**opts, "dt_scale": opts["dt_scale"] * 0.5 ** j}))
                       for j in range(1, k + 1)]
     spread(rows, f"{stem}, the leaflet at its place, dt / {', '.join(str(2 ** j) for j in range(k + 1))}",
-           f"{stem}_dt.png")
+           f"{stem}{tag}_dt.png")
     return rows
 
 
@@ -179,28 +180,29 @@ def main() -> None:
     OUT.mkdir(parents=True, exist_ok=True)
     report = {}
     opts = {"t_end": a.t_end, "dt_scale": a.dt_scale, "clearance": a.clearance}
+    # the figures and the report of a study with other options beside, not over, the default's
+    tag = (f"_dt{a.dt_scale:g}" if a.dt_scale != 1.0 else "") + \
+        (f"_clear{a.clearance * 1e6:g}um" if a.clearance is not None else "")
     for key, path, stem in EXPERIMENTS:
         if a.only not in (None, key):
             continue
         shifts = [result(case(path, f"{stem}_dx{dx * 1e3:g}mm", dx, **opts)) for dx in SHIFTS]
         where = "paper's mesh" if key == "5.1" else "coarse+ mesh"
-        spread(shifts, f"{key}, {where}, leaflet moved by 0, +0.3, +0.6 mm", f"{stem}_shifts.png")
+        spread(shifts, f"{key}, {where}, leaflet moved by 0, +0.3, +0.6 mm", f"{stem}{tag}_shifts.png")
         report[key] = {"shifts": shifts}
         if key == "5.1":
             levels = [int(k) for k in a.levels.split(",")]
             refined = [shifts[0] if k == 0 else result(case(path, f"{stem}_l{k}", level=k, **opts))
                        for k in levels]
             spread(refined, f"5.1, base mesh refined {', '.join(str(2 ** k) + 'x' for k in levels)}",
-                   f"{stem}_meshes.png")
+                   f"{stem}{tag}_meshes.png")
             report[key]["refined"] = refined
         if a.perturb:
-            report[f"{key} perturbed"] = perturbed(path, stem, shifts[0], a.perturb, opts)
+            report[f"{key} perturbed"] = perturbed(path, stem, shifts[0], a.perturb, opts, tag)
         if a.dt_halvings:
-            report[f"{key} dt"] = halved(path, f"{stem}_dx0mm", shifts[0], a.dt_halvings, opts)
+            report[f"{key} dt"] = halved(path, f"{stem}_dx0mm", shifts[0], a.dt_halvings, opts, tag)
     if MPI.COMM_WORLD.rank == 0:
-        tag = (f"_dt{a.dt_scale:g}" if a.dt_scale != 1.0 else "") + \
-            (f"_clear{a.clearance * 1e6:g}um" if a.clearance is not None else "")
-        (OUT / f"study{tag}.json").write_text(json.dumps(report, indent=1))  # one per set of options
+        (OUT / f"study{tag}.json").write_text(json.dumps(report, indent=1))
 
 
 if __name__ == "__main__":
