@@ -30,9 +30,9 @@ DEFAULTS = MappingProxyType(
         "pc_factor_mat_solver_type": "mumps",
         "mat_mumps_icntl_14": 200,
         # AMD ordering: on a condensed DFG 2D-1 system of 358k unknowns its analysis took
-        # 0.46 s against METIS's 1.24 s, the factorisation 1.50 s against 1.45 s
+        # 0.46 s against PORD's 1.24 s, the factorisation 1.50 s against 1.45 s
         # (measured); on the 5.1 systems the analysis is 4× cheaper, the factorisation
-        # the same
+        # the same.  Debian's MUMPS has no METIS or SCOTCH: icntl_7 5 or 3 gives PORD
         "mat_mumps_icntl_7": 0,
     }
 )

@@ -415,7 +415,7 @@ def test_parallel_equals_serial(tmp):
     with snes_atol 1e-11 or 1e-13 as with the default 1e-9: a round-off floor, not
     Newton's tolerance (the solid rows' round-off, ~1e-16 of their G-sized stresses,
     passed to the mode only the solid fixes).  Serial alone shows it: the same 4 steps
-    with MUMPS's METIS or PORD ordering instead of AMD differ from the AMD run by 1.3e-8
+    with MUMPS's PORD ordering (also what METIS falls back to here) instead of AMD differ from the AMD run by 1.3e-8
     of the range in the saw-tooth, 1.1e-10 in the edge means (the other fields
     ≤ 2.4e-10)."""
     err = _parallel_vs_serial(tmp, "p", 0.004)
