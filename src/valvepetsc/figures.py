@@ -109,7 +109,7 @@ def fig_multiplier(snaps, out: Path) -> None:
     """Fig. 10: λ^fsi_x along the solid (curve parameter) at the snapshot times.
 
     Plotted: the mean over each γ^f edge (at its centre).  The discontinuous P1 multiplier
-    also carries a saw-tooth slope mode that the fluid does not see (:mod:`valvepetsc.fsi`);
+    also carries a saw-tooth slope mode that only the chain's ends see (:mod:`valvepetsc.fsi`);
     the edge means are the traction the fluid feels.
     """
     fig, ax = plt.subplots(figsize=(6, 4))

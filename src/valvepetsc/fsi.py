@@ -4,10 +4,15 @@
 dof ``4 e + 2 k + c`` of chain edge ``e``, end ``k``, component ``c``), or, with
 ``continuous=True``, continuous P1 along the chain (dof ``2 v + c`` of chain vertex
 ``v``).  Why the option: against the P2 fluid trace, the discontinuous space has one
-mode per component that no fluid test function sees — slope C/h_e on every edge
-(∫ φ (ξ − ½) cancels between the two edges of each γ^f vertex, and vanishes for the
-midside function) — so only the solid controls it, and it shows as a saw-tooth in
-λ^fsi (measured on experiment 5.1).  The edge means are unaffected.  One coupling
+mode per component that only the chain's end vertices see — slope C/h_e on every edge
+(∫ φ (ξ − ½) cancels between the two edges of each interior γ^f vertex, and vanishes for
+the midside function).  With the chain's start on the wall, the tip a free vertex of
+the mesh sees it alone: on 5.1 the fluid–λ pairing is square and its smallest singular
+value is 0.0044 of its largest, the mode near its singular vector (measured at 0.004
+and 0.03 s).  So λ^fsi carries a saw-tooth as large as its edge means (5.1 at 0.03 s:
+17 against 26 Pa rms), held only to the round-off of that weak pairing and of the
+solid's rows; its work on a smooth velocity telescopes to the chain's two ends.  The
+edge means are unaffected.  One coupling
 element per γ^f edge ties the fluid trace (3 nodes of the edge) to the solid velocity at
 the same material points of γ^s:
 

@@ -399,8 +399,8 @@ def _parallel_vs_serial(tmp, name: str, t_end: float, restart: Path | None = Non
 def _split_lf(lf: np.ndarray, n_line: int):
     """λ^fsi (P1disc: edge, end, component) as each edge's mean, the traction the
     fluid's P2 trace feels, and its saw-tooth, half the difference of the end values:
-    the mode no fluid test function sees (``valvepetsc.fsi``), fixed only by the solid's
-    rows and so only to their round-off.  The free-end multiplier goes with the means."""
+    the mode only the chain's ends see (``valvepetsc.fsi``), fixed only to the round-off
+    of that weak pairing and of the solid's rows.  The free-end multiplier goes with the means."""
     e = lf[:n_line].reshape(-1, 2, 2)
     return np.concatenate([e.mean(axis=1).ravel(), lf[n_line:]]), 0.5 * (e[:, 1] - e[:, 0]).ravel()
 
@@ -413,11 +413,11 @@ def test_parallel_equals_serial(tmp):
     λ^fsi, positions ≤ 1e-14 of H^f, λ^c = 0 in both; λ^fsi's edge means ≤ 3.4e-10 of its
     range, its saw-tooth 8e-9–3.9e-8 (1e-6 N/m, on the edges before the tip), the same
     with snes_atol 1e-11 or 1e-13 as with the default 1e-9: a round-off floor, not
-    Newton's tolerance (the solid rows' round-off, ~1e-16 of their G-sized stresses,
-    passed to the mode only the solid fixes).  Serial alone shows it: the same 4 steps
-    with MUMPS's PORD ordering (also what METIS falls back to here) instead of AMD differ from the AMD run by 1.3e-8
-    of the range in the saw-tooth, 1.1e-10 in the edge means (the other fields
-    ≤ 2.4e-10)."""
+    Newton's tolerance (round-off passed to a mode the fluid–λ pairing holds with a
+    singular value 0.0044 of its largest).  Serial alone shows it: the same 4 steps with
+    MUMPS's PORD ordering (also what METIS falls back to here) instead of AMD differ from
+    the AMD run by 1.3e-8 of the range in the saw-tooth, 1.1e-10 in the edge means (the
+    other fields ≤ 2.4e-10)."""
     err = _parallel_vs_serial(tmp, "p", 0.004)
     _say("serial vs parallel after 4 steps from rest", err)
     assert all(e <= (1e-7 if k in ("lf", "lf_saw") else 1e-8) for k, e in err.items()), err
