@@ -21,7 +21,7 @@ RUN = Path("runs/bileaflet_mitral.toml")
 H_F = 0.02  # the channel's height
 #: a regression bound, not the acceptance's 1 %: measured 2.0e-2 here (Δt = 2 ms; 3.5e-2 before
 #: the attachment edges kept both multipliers), 0.79e-2 over the full cycle at Δt = 1 ms
-#: (README, "The asymmetric bileaflet mitral valve")
+#: (docs/studies.md, "The asymmetric bileaflet mitral valve")
 LEAK_BOUND = 0.03
 
 
