@@ -407,20 +407,19 @@ def _split_lf(lf: np.ndarray, n_line: int):
 
 @pytest.mark.mpi
 def test_parallel_equals_serial(tmp):
-    """4 steps from rest under ``mpirun -n 2`` equal a COMM_SELF run to 1e-8 of each
-    field's scale (SCALES) in every field and in λ^fsi's edge means, λ^fsi's saw-tooth to
-    1e-7 of λ^fsi's range.  Measured (2, 3 and 4 ranks, 16 runs): ≤ 2e-10 every field but
-    λ^fsi, positions ≤ 1e-14 of H^f, λ^c = 0 in both; λ^fsi's edge means ≤ 3.4e-10 of its
-    range, its saw-tooth 8e-9–3.9e-8 (1e-6 N/m, on the edges before the tip), the same
-    with snes_atol 1e-11 or 1e-13 as with the default 1e-9: a round-off floor, not
-    Newton's tolerance (round-off passed to a mode the fluid–λ pairing holds with a
-    singular value 0.0044 of its largest).  Serial alone shows it: the same 4 steps with
-    MUMPS's PORD ordering (also what METIS falls back to here) instead of AMD differ from
-    the AMD run by 1.3e-8 of the range in the saw-tooth, 1.1e-10 in the edge means (the
-    other fields ≤ 2.4e-10)."""
-    err = _parallel_vs_serial(tmp, "p", 0.004)
-    _say("serial vs parallel after 4 steps from rest", err)
-    assert all(e <= (1e-7 if k in ("lf", "lf_saw") else 1e-8) for k, e in err.items()), err
+    """10 steps from rest under ``mpirun -n 2`` equal a COMM_SELF run to 1e-8 of each
+    field's scale (SCALES) in every field, and in λ^fsi's edge means and its saw-tooth
+    (to 1e-8 of λ^fsi's range).  Measured after 10 steps (2, 3 and 4 ranks): λ^fsi
+    ≤ 1.5e-10, the other fields ≤ 6.9e-11; after 1–3, 5–8, 20 and 40 steps ≤ 4.8e-10.
+    After exactly 4 steps the saw-tooth of one edge differs by 1.2e-8 (2 ranks) to
+    3.9e-8 (4 ranks) of the range — the chain's second-to-last edge, 0.32 mm beside the
+    1.45 mm tip edge there — and so does the serial run with MUMPS's PORD ordering
+    instead of AMD (1.3e-8, the other fields ≤ 2.4e-10): the round-off sensitivity of
+    that step's system, which a change of ordering or of rank count exposes alike, and
+    why this test compares after 10 steps."""
+    err = _parallel_vs_serial(tmp, "p", 0.01)
+    _say("serial vs parallel after 10 steps from rest", err)
+    assert all(e <= 1e-8 for e in err.values()), err
 
 
 @pytest.fixture(scope="module")
