@@ -2,7 +2,7 @@
 under shifts of the leaflet by fractions of an element (issue 9, acceptance 4).
 
     .venv/bin/python studies/contact.py [--only 5.1|5.2] [--t-end T] [--levels 0,1,2] [--perturb EPS]
-                                        [--dt-scale S] [--dt-halvings K] [--clearance C]
+                                        [--dt-scale S] [--dt-halvings K] [--clearance C] [--scheme bdf2]
 
 5.1 (``runs/slab_contact.toml``): the paper's base mesh and the base meshes refined 2× and
 4× (``geometry.slab`` sizes h_zone, h_far halved per level), the leaflet at its place, and
@@ -13,7 +13,7 @@ scaled by 1 ± ``--perturb`` (default 1e-6): the spread of physically identical 
 yardstick against which the shift spread is read.  ``--dt-halvings K`` adds, at the leaflet's
 place, the runs with Δt/2 … Δt/2^K (the time discretisation's share); ``--dt-scale S`` runs the
 whole study at the run files' Δt × S (e.g. the shift test at Δt/2); ``--clearance C`` runs it
-with ``[contact] clearance = C`` (m).
+with ``[contact] clearance = C`` (m), ``--scheme bdf2`` with ``[time] scheme = "bdf2"``.
 
 Printed per run: contact intervals (from the first step with an active contact node to the first
 step without one, see the README), peak Δp, Newton iterations, Δt halvings and the mean leak
@@ -25,7 +25,8 @@ stop move with the leaflet (5.2), so a shift is a translation of the whole struc
 fluid mesh. Every run writes its own folder under ``out/contact_study/`` (history, summary); a
 finished run is not run again (delete its folder to redo it). Each group's histories are overlaid in
 a figure there (``slab_shifts.png``, ``slab_meshes.png``, ``slab_load.png``, ``slab_dx0mm_dt.png``,
-``mitral_coarse+_…``; a study run with ``--dt-scale`` or ``--clearance`` puts those options in its figures' and report's names).
+``mitral_coarse+_…``; a study run with ``--dt-scale``, ``--clearance`` or ``--scheme`` puts those options in its figures' and report's
+names).
 """
 
 from __future__ import annotations
@@ -51,12 +52,15 @@ EXPERIMENTS = (("5.1", "runs/slab_contact.toml", "slab"), ("5.2", "runs/mitral_c
 
 
 def case(path: str, name: str, dx: float = 0.0, level: int = 0, t_end: float | None = None,
-         load: float = 1.0, dt_scale: float = 1.0, clearance: float | None = None):
+         load: float = 1.0, dt_scale: float = 1.0, clearance: float | None = None, scheme: str | None = None):
     """The run file ``path`` with the leaflet moved by ``dx``, the base mesh refined
     ``level`` times (5.1's slab builder only), every boundary profile times ``load``,
-    Δt times ``dt_scale`` and the contact's clearance ``clearance`` (``name`` then suffixed
-    with the Δt and the clearance)."""
+    Δt times ``dt_scale``, the contact's clearance ``clearance`` and the time scheme
+    ``scheme`` (``name`` then suffixed with the Δt, the clearance and the scheme)."""
     run = config.load(path)
+    if scheme is not None and scheme != run.time.scheme:
+        run = replace(run, time=replace(run.time, scheme=scheme))
+        name = f"{name}_{scheme}"
     if dt_scale != 1.0:
         run = replace(run, time=replace(run.time, dt=run.time.dt * dt_scale))
         name = f"{name}_dt{run.time.dt:g}"
@@ -174,15 +178,16 @@ def main() -> None:
     ap.add_argument("--dt-halvings", type=int, default=0, help="also dt/2 ... dt/2^K at the leaflet's place")
     ap.add_argument("--clearance", type=float, default=None,
                     help="every run with this [contact] clearance [m] (README, 'When contact starts')")
+    ap.add_argument("--scheme", choices=("euler", "bdf2"), default=None, help="every run with this [time] scheme")
     a = ap.parse_args()
     if not a.dt_scale > 0 or a.dt_halvings < 0 or (a.clearance is not None and a.clearance < 0):
         ap.error("--dt-scale must be > 0, --dt-halvings and --clearance >= 0")
     OUT.mkdir(parents=True, exist_ok=True)
     report = {}
-    opts = {"t_end": a.t_end, "dt_scale": a.dt_scale, "clearance": a.clearance}
+    opts = {"t_end": a.t_end, "dt_scale": a.dt_scale, "clearance": a.clearance, "scheme": a.scheme}
     # the figures and the report of a study with other options beside, not over, the default's
     tag = (f"_dt{a.dt_scale:g}" if a.dt_scale != 1.0 else "") + \
-        (f"_clear{a.clearance * 1e6:g}um" if a.clearance is not None else "")
+        (f"_clear{a.clearance * 1e6:g}um" if a.clearance is not None else "") + (f"_{a.scheme}" if a.scheme else "")
     for key, path, stem in EXPERIMENTS:
         if a.only not in (None, key):
             continue

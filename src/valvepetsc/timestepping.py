@@ -104,9 +104,42 @@ class State:
     dus: np.ndarray | None = None  # (u_sⁿ − u_sⁿ⁻¹)/Δt
     dlc: np.ndarray | None = None  # (λ^cⁿ − λ^cⁿ⁻¹)/Δt
     du: np.ndarray | None = None  # (uⁿ − uⁿ⁻¹)/Δt on M* (mapped with uⁿ)
+    # the step before, for BDF2 (None: the next step is backward Euler)
+    xs_old: np.ndarray | None = None  # xⁿ⁻¹
+    a_old: np.ndarray | None = None  # each muscle's A at tⁿ⁻¹
+    dt_old: float | None = None  # tⁿ − tⁿ⁻¹
 
 
 RATES = ("dus", "dlc", "du")
+PREVIOUS = ("xs_old", "a_old")
+
+
+class Scheme(NamedTuple):
+    """One step's time discretisation, as backward Euler from shifted values: every
+    d/dt is (yⁿ⁺¹ − ỹ)/Δt_eff.  Backward Euler: ỹ = yⁿ, Δt_eff = Δt.  BDF2 with
+    ω = Δt/Δtⁿ⁻¹ (variable step): Δt_eff = Δt (1 + ω)/(1 + 2ω) and
+    ỹ = ((1 + ω)² yⁿ − ω² yⁿ⁻¹)/(1 + 2ω), for the solid configuration (x^{n+1} =
+    x̃ + Δt_eff u_s), the muscle's A and the fluid velocity (yⁿ⁻¹ = uⁿ − Δtⁿ⁻¹ duⁿ, both
+    mapped onto M*)."""
+
+    dt: float  # Δt_eff
+    xs: np.ndarray  # x̃
+    a: np.ndarray  # Ã
+    u: np.ndarray  # ũ on M*
+
+
+def scheme(st: "State", dt: float, bdf2: bool) -> Scheme:
+    """The step's :class:`Scheme`: BDF2 when asked and the state has the step before."""
+    if not (bdf2 and st.xs_old is not None and st.du is not None):
+        return Scheme(dt, st.xs, st.a, st.u)
+    w = dt / st.dt_old
+    k = 1.0 + 2.0 * w
+
+    def shifted(now, before):
+        return ((1.0 + w) ** 2 * now - w * w * before) / k
+
+    return Scheme(dt * (1.0 + w) / k, shifted(st.xs, st.xs_old), shifted(st.a, st.a_old),
+                  st.u + (w * w * st.dt_old / k) * st.du)
 
 
 class Step(NamedTuple):
@@ -122,6 +155,7 @@ class Step(NamedTuple):
     assembler: Assembler
     x0: np.ndarray
     pairs: tuple = ()  # the leaflet–leaflet contacts (PairContactTerm)
+    scheme: Scheme | None = None  # the time discretisation the terms were built with
 
 
 class Pair(NamedTuple):
@@ -266,26 +300,27 @@ class FSISimulation:
         the solid fields."""
         cfg, mesh, B = self.cfg, am.mesh, self.bodies
         cc = cfg.cutcell
+        sc = scheme(st, dt, cfg.time.scheme == "bdf2")
         couplings = [Coupling(am, b.mesh, b.spec.coupled, cc.free_end, cc.multiplier == "p1", i)
                      for i, b in enumerate(B)] if cc.coupling else []
         sizes = {**fluid_sizes(mesh), "us": [b.n_us for b in B], "ps": [3 * b.mesh.nc for b in B],
                  "lf": [c.size for c in couplings] or 0, "lc": [b.n_lc for b in B]}
         layout = Layout(sizes, self.comm)
-        fluid = FluidTerm(mesh, layout, cfg.fluid.rho, cfg.fluid.eta, dt)
-        fluid.u_old, fluid.u_grid = st.u, st.u_grid
+        fluid = FluidTerm(mesh, layout, cfg.fluid.rho, cfg.fluid.eta, sc.dt)
+        fluid.u_old, fluid.u_grid = sc.u, st.u_grid
         vbc = VelocityConditions(mesh, layout, cfg.bcs)
         naturals = natural_terms(mesh, layout, cfg.bcs, cfg.fluid.rho)
         for term in naturals:
             term.t = t
-        solids = [SolidTerm(b.mesh, b.spec.G, layout, st.xs[b.nodes], dt, body=i) for i, b in enumerate(B)]
+        solids = [SolidTerm(b.mesh, b.spec.G, layout, sc.xs[b.nodes], sc.dt, body=i) for i, b in enumerate(B)]
         contacts = [ContactTerm(b.mesh, b.spec.contact_parts, self.contact_wall, layout, cfg.contact.scaling or b.spec.G,
-                                st.xs[b.nodes], dt, solid=i) for i, b in enumerate(B)] if self.wall else []
-        chords = [ChordTerm(layout, b.tip, st.xs[b.nodes], st.a[i], b.spec.muscle.A[1], b.ell, b.spec.muscle.stop,
-                            b.spec.muscle.scaling or b.spec.G, dt, body=i)
+                                sc.xs[b.nodes], sc.dt, solid=i) for i, b in enumerate(B)] if self.wall else []
+        chords = [ChordTerm(layout, b.tip, sc.xs[b.nodes], sc.a[i], b.spec.muscle.A[1], b.ell, b.spec.muscle.stop,
+                            b.spec.muscle.scaling or b.spec.G, sc.dt, body=i)
                   for i, b in enumerate(B) if b.spec.muscle is not None]
         pairs = [PairContactTerm(p.slave_chain, p.master_chain, layout,
-                                 (st.xs[B[p.slave].nodes], st.xs[B[p.master].nodes]),
-                                 cfg.contact.scaling or B[p.slave].spec.G, dt, p.first,
+                                 (sc.xs[B[p.slave].nodes], sc.xs[B[p.master].nodes]),
+                                 cfg.contact.scaling or B[p.slave].spec.G, sc.dt, p.first,
                                  gap=cfg.contact.gap, bodies=(p.slave, p.master)) for p in self.pairs]
         terms = [fluid, *naturals, *solids, *contacts, *pairs, *chords]
         disabled = [np.zeros(0, np.int64)]
@@ -308,7 +343,7 @@ class FSISimulation:
         x0[layout.field_slice("lc")] = _extrapolate(st.lc, st.dlc if predict else None, dt)
         x0[dofs] = vals
         return Step(layout, fluid, tuple(solids), tuple(contacts), tuple(couplings), tuple(chords), assembler, x0,
-                    tuple(pairs))
+                    tuple(pairs), sc)
 
     def _try_step(self, dt: float, predict: bool = True, fallback: bool = False) -> tuple[State, AdaptedMesh, dict]:
         """One step from the current state (Newton started from the extrapolated state if
@@ -325,7 +360,7 @@ class FSISimulation:
                            reuse=self.reuse)
         x = res.x
         us = x[layout.field_slice("us")].copy()
-        xs = st.xs + dt * np.concatenate([b.velocity(layout, x) for b in self.bodies])
+        xs = sy.scheme.xs + sy.scheme.dt * np.concatenate([b.velocity(layout, x) for b in self.bodies])
         a = st.a.copy()
         for ch in sy.chords:
             a[ch.body] = ch.positions(x)[1]
@@ -341,7 +376,7 @@ class FSISimulation:
         lc = x[layout.field_slice("lc")].copy()
         nxt = State(st.step + 1, t, xs, us, x[layout.field_slice("ps")].copy(), lc,
                     np.ascontiguousarray(mapped[:, :2]), u_grid, a, (us - st.us) / dt,
-                    (lc - st.lc) / dt, np.ascontiguousarray(mapped[:, 2:]))
+                    (lc - st.lc) / dt, np.ascontiguousarray(mapped[:, 2:]), st.xs, st.a, dt)
         q = quantities.step_row(self.cfg, self.base, self.bodies, am.mesh, x, sy, st.xs, xs)
         ev1 = {k: _event_time(v) for k, v in LU_EVENTS.items()}
         q.update(step=nxt.step, t=t, dt=dt, triangles=am.mesh.nt,
@@ -438,7 +473,9 @@ class FSISimulation:
         tmp = path.with_suffix(".h5.tmp")
         with h5py.File(tmp, "w") as f:
             f.attrs["step"], f.attrs["t"], f.attrs["a"] = st.step, st.t, st.a
-            for k in ("xs", "us", "ps", "lc", "u", "u_grid", *RATES):
+            if st.dt_old is not None:
+                f.attrs["dt_old"] = st.dt_old
+            for k in ("xs", "us", "ps", "lc", "u", "u_grid", *RATES, *PREVIOUS):
                 if getattr(st, k) is not None:
                     f[k] = getattr(st, k)
         tmp.replace(path)
@@ -449,7 +486,8 @@ class FSISimulation:
         with h5py.File(path, "r") as f:
             st = State(int(f.attrs["step"]), float(f.attrs["t"]), *(f[k][()] for k in
                        ("xs", "us", "ps", "lc", "u", "u_grid")), np.atleast_1d(f.attrs["a"]).astype(float),
-                       *(f[k][()] if k in f else None for k in RATES))
+                       *(f[k][()] if k in f else None for k in (*RATES, *PREVIOUS)),
+                       float(f.attrs["dt_old"]) if "dt_old" in f.attrs else None)
         if st.xs.shape != (sum(b.mesh.nn for b in self.bodies), 2) or len(st.a) != len(self.bodies):
             raise ConfigError(f"{self.cfg.path}: checkpoint {path} is for another solid mesh")
         return st

@@ -244,13 +244,16 @@ def _say(label, err):
           + ", ".join(f"{k} {v:.1e}" for k, v in err.items()))
 
 
-@pytest.mark.parametrize("start", ["rest", "closed"])
+@pytest.mark.parametrize("start", ["rest", "closed", "rest_bdf2"])
 def test_restart_reproduces_uninterrupted_run(tmp, request, start):
     """A run interrupted after k steps and resumed from its checkpoint equals the run
     that went through, in every field to 1e-10 of its scale (SCALES; positions to
     2e-12 m).  A restart reads back the float64 state it wrote, so both take the same
-    steps (measured: bit-identical in every field).  From rest (k = 4, no contact yet)
-    and from the closed checkpoint (k = 2, λ^c ≠ 0)."""
+    steps (measured: bit-identical in every field).  From rest (k = 4, no contact yet),
+    from the closed checkpoint (k = 2, λ^c ≠ 0), and from rest with BDF2, whose
+    checkpoint also keeps the step before (xⁿ⁻¹, Δtⁿ⁻¹: without them the resumed run
+    takes a backward Euler step and differs by 7e-4 in the velocity, 7e-5 in the
+    positions, measured)."""
     t0, src, k = 0.0, None, 4
     if start == "closed":
         rows = request.getfixturevalue("first_contact")
@@ -258,7 +261,10 @@ def test_restart_reproduces_uninterrupted_run(tmp, request, start):
 
     def sim(name, restart):
         run = slab_run(Path(tmp) / f"{name}_{start}", checkpoint=config.Checkpoint(every=k, restart=restart))
-        return FSISimulation(replace(run, time=time(run, t0 + 2 * k * 1e-3)), MPI.COMM_SELF, verbose=False)
+        tm = time(run, t0 + 2 * k * 1e-3)
+        if start == "rest_bdf2":
+            tm = replace(tm, scheme="bdf2")
+        return FSISimulation(replace(run, time=tm), MPI.COMM_SELF, verbose=False)
 
     whole = sim("r1", src)
     whole.run()

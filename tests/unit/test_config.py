@@ -70,10 +70,13 @@ def write(tmp_path, text: str) -> config.Run:
     return config.load(f)
 
 
-def test_fsi_rejects_bdf2(tmp_path):
-    """The FSI step is backward Euler (§4.5): ``scheme = "bdf2"`` is an error, not ignored."""
-    with pytest.raises(config.ConfigError, match="'bdf2' is not available for fsi runs"):
-        write(tmp_path, SLAB.replace('dt = "1e-3 s"', 'dt = "1e-3 s"\nscheme = "bdf2"'))
+def test_fsi_time_scheme(tmp_path):
+    """The FSI step is backward Euler (§4.5) unless ``scheme = "bdf2"``; another scheme is
+    an error, not ignored."""
+    assert write(tmp_path, SLAB).time.scheme == "euler"
+    assert write(tmp_path, SLAB.replace('dt = "1e-3 s"', 'dt = "1e-3 s"\nscheme = "bdf2"')).time.scheme == "bdf2"
+    with pytest.raises(config.ConfigError, match="'rk4' is not available for fsi runs"):
+        write(tmp_path, SLAB.replace('dt = "1e-3 s"', 'dt = "1e-3 s"\nscheme = "rk4"'))
 
 
 STRAIGHT = SLAB[SLAB.index("[solid]"):SLAB.index("[contact]")]

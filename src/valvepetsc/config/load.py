@@ -345,7 +345,7 @@ def load(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Run:
         else:
             time = Time(False, tt.q("dt", "time", positive=True), tt.q("t_end", "time", positive=True),
                         tt.get("scheme", "euler", str), tt.get("save_every", 1, int))
-            schemes = ("euler",) if experiment == "fsi" else ("euler", "bdf2")
+            schemes = ("euler", "bdf2")
             if time.scheme not in schemes:
                 raise ConfigError(f"{tt.where}.scheme: '{time.scheme}' is not available for {experiment} runs "
                                   f"(use {', '.join(schemes)})")

@@ -1,0 +1,39 @@
+"""Order in Δt of the FSI step: backward Euler first, BDF2 (``[time] scheme = "bdf2"``)
+second, on 5.1's approach (the leaflet swinging towards the axis, before contact)."""
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from valvepetsc import config
+from valvepetsc.timestepping import FSISimulation
+
+T = 0.03  # s: the tip is 0.66 mm above the axis, contact comes at 0.045 s
+
+
+def _tip(tmp: Path, scheme: str, dt: float) -> np.ndarray:
+    run = config.load("runs/slab_contact.toml")
+    mesh = config.MeshSpec(tmp / "slab.msh", run.mesh.build, run.mesh.params)
+    run = replace(run, mesh=mesh, output=tmp / f"{scheme}_{dt:g}", snapshots=(),
+                  time=replace(run.time, dt=dt, t_end=T, scheme=scheme, save_every=10**9))
+    row = FSISimulation(run, MPI.COMM_SELF, verbose=False).run()[-1]
+    return np.array([row["tip_x"], row["tip_y"]])
+
+
+@pytest.mark.slow
+def test_bdf2_is_second_order_and_euler_first(tmp_path):
+    """The tip at T with Δt = 2 and 1 ms against Δt = 0.25 ms, each scheme against its
+    own: observed orders (measured here 1.19 and 1.86; against 0.125 ms over Δt = 4 …
+    0.5 ms: backward Euler 0.93 / 1.07 / 1.21, BDF2 1.73 / 1.81 / 2.11).  With BDF2
+    falling back to backward Euler the second bound fails."""
+    orders = {}
+    for scheme in ("euler", "bdf2"):
+        ref = _tip(tmp_path, scheme, 2.5e-4)
+        e = [np.abs(_tip(tmp_path, scheme, dt) - ref).max() for dt in (2e-3, 1e-3)]
+        orders[scheme] = np.log2(e[0] / e[1])
+    print("observed orders", orders)
+    assert 0.8 <= orders["euler"] <= 1.3
+    assert orders["bdf2"] >= 1.6
