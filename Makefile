@@ -103,9 +103,9 @@ mirror-adapt: install       ## the adapter on 5.1's approach and contact, mirror
 accuracy: install           ## rigid-leaflet benchmark (issue 9): position, convergence, body-fitted t -> 0 reference (ARGS="--quick")
 	$(PY) studies/accuracy.py $(ARGS)
 
-contact-study: install     ## 5.1 on 3 meshes and 3 leaflet places, 5.2 coarse+ on 3 places, both with the load x (1 ± 1e-6) and dt/2; 5.2's places at dt/2 with a 10 um contact clearance: contact times, peak dp (studies/contact.py)
+contact-study: install     ## 5.1 on 3 meshes and 3 leaflet places, 5.2 coarse+ on 3 places, both with the load x (1 ± 1e-6) and dt/2; 5.2's places with BDF2 and a 10 um contact clearance: contact times, peak dp (studies/contact.py)
 	$(PY) studies/contact.py --dt-halvings 1 $(ARGS)
-	$(PY) studies/contact.py --only 5.2 --dt-scale 0.5 --clearance 1e-5 --perturb 0 $(ARGS)
+	$(PY) studies/contact.py --only 5.2 --scheme bdf2 --clearance 1e-5 --perturb 0 $(ARGS)
 
 .PHONY: meshes
 meshes: $(VENV)/.pip-done  ## base fluid meshes (gmsh) → meshes/*.msh
