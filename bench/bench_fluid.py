@@ -75,9 +75,10 @@ def main():
               f"{'assemble':>8} {'factor':>7} {'solve':>6} {'asm/(f+s)':>9} {'newton':>7} {'c_D':>14}  "
               "triangles assembled per rank")
         for size, nt, n, ts, tp, its, per, tot, cd, cells in rows:
-            ratio = per["assemble"] / (per["factorise"] + per["solve"])
+            direct = per["factorise"] + per["solve"]  # 0 with an iterative -ksp_type/-pc_type
+            ratio = f"{per['assemble'] / direct:9.1%}" if direct > 0 else f"{'no LU':>9}"
             print(f"{size:>7} {nt:7d} {n:9d} {ts:6.2f} {tp:7.2f} {its:3d} {per['assemble']:8.3f} "
-                  f"{per['factorise']:7.3f} {per['solve']:6.3f} {ratio:9.1%} {tot:7.2f} {cd:14.10f}  "
+                  f"{per['factorise']:7.3f} {per['solve']:6.3f} {ratio} {tot:7.2f} {cd:14.10f}  "
                   f"{cells} (max/mean {max(cells) / np.mean(cells):.3f})")
 
 
