@@ -385,12 +385,12 @@ def test_failed_newton_retried_with_line_search_before_halving(tmp, monkeypatch,
         assert calls == [None, "l2", None] and rows[0]["dt"] == dt / 2 and sim.retries == 1
 
 
-def _parallel_vs_serial(tmp, name: str, t_end: float, restart: Path | None = None) -> dict:
+def _parallel_vs_serial(tmp, name: str, t_end: float, restart: Path | None = None, scheme: str = "euler") -> dict:
     """Per-field errors (``_field_errors``) of a run under COMM_WORLD against a COMM_SELF
     run of the same file on each rank, and λ^fsi split apart (``lf_means``, ``lf_saw``:
-    :func:`_split_lf`).  Collective."""
+    :func:`_split_lf`); ``scheme`` the time scheme.  Collective."""
     run = slab_run(Path(tmp) / name, checkpoint=config.Checkpoint(every=1000, restart=restart))
-    run = replace(run, time=time(run, t_end))
+    run = replace(run, time=replace(time(run, t_end), scheme=scheme))
     par = FSISimulation(run, MPI.COMM_WORLD, verbose=False)
     par.run()
     ser = FSISimulation(replace(run, output=Path(tmp) / f"{name}_s{MPI.COMM_WORLD.rank}"),
@@ -412,7 +412,8 @@ def _split_lf(lf: np.ndarray, n_line: int):
 
 
 @pytest.mark.mpi
-def test_parallel_equals_serial(tmp):
+@pytest.mark.parametrize("scheme", ["euler", "bdf2"])
+def test_parallel_equals_serial(tmp, scheme):
     """10 steps from rest under ``mpirun -n 2`` equal a COMM_SELF run to 1e-8 of each
     field's scale (SCALES) in every field, and in λ^fsi's edge means and its saw-tooth
     (to 1e-8 of λ^fsi's range).  Measured after 10 steps (2, 3 and 4 ranks): λ^fsi
@@ -422,9 +423,9 @@ def test_parallel_equals_serial(tmp):
     1.45 mm tip edge there — and so does the serial run with MUMPS's PORD ordering
     instead of AMD (1.3e-8, the other fields ≤ 2.4e-10): the round-off sensitivity of
     that step's system, which a change of ordering or of rank count exposes alike, and
-    why this test compares after 10 steps."""
-    err = _parallel_vs_serial(tmp, "p", 0.01)
-    _say("serial vs parallel after 10 steps from rest", err)
+    why this test compares after 10 steps.  With BDF2 (``scheme``): ≤ 3.1e-10 (2, 3, 4 ranks)."""
+    err = _parallel_vs_serial(tmp, f"p_{scheme}", 0.01, scheme=scheme)
+    _say(f"serial vs parallel after 10 steps from rest ({scheme})", err)
     assert all(e <= 1e-8 for e in err.values()), err
 
 
