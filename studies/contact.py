@@ -58,15 +58,15 @@ def case(path: str, name: str, dx: float = 0.0, level: int = 0, t_end: float | N
     Δt times ``dt_scale``, the contact's clearance ``clearance`` and the time scheme
     ``scheme`` (``name`` then suffixed with the Δt, the clearance and the scheme)."""
     run = config.load(path)
-    if scheme is not None and scheme != run.time.scheme:
-        run = replace(run, time=replace(run.time, scheme=scheme))
-        name = f"{name}_{scheme}"
     if dt_scale != 1.0:
         run = replace(run, time=replace(run.time, dt=run.time.dt * dt_scale))
         name = f"{name}_dt{run.time.dt:g}"
     if clearance is not None:
         run = replace(run, contact=replace(run.contact, clearance=clearance))
         name = f"{name}_clear{clearance * 1e6:g}um"
+    if scheme is not None and scheme != run.time.scheme:  # suffixes in the order of the figures' tag
+        run = replace(run, time=replace(run.time, scheme=scheme))
+        name = f"{name}_{scheme}"
     if load != 1.0:
         def scaled(p):
             return p and replace(p, amplitude=p.amplitude * load)

@@ -25,9 +25,10 @@ def test_an_open_last_interval_ends_at_infinity():
 
 def test_case_options_reach_the_run():
     """A study case carries the leaflet's shift (the muscle's A and stop with it, 5.2), Δt's
-    scale and the contact clearance, and its name says the last two."""
-    run = contact.case("runs/mitral_coarse+.toml", "m", 3e-4, dt_scale=0.5, clearance=1e-5)
+    scale, the contact clearance and the time scheme, and its name says the last three."""
+    run = contact.case("runs/mitral_coarse+.toml", "m", 3e-4, dt_scale=0.5, clearance=1e-5, scheme="bdf2")
     (s,) = run.leaflets
-    assert run.name == "m_dt0.0005_clear10um" and run.time.dt == 5e-4 and run.contact.clearance == 1e-5
+    assert run.name == "m_dt0.0005_clear10um_bdf2" and run.time.dt == 5e-4 and run.contact.clearance == 1e-5
+    assert run.time.scheme == "bdf2"
     assert s.attach[0] == pytest.approx(0.0803) and s.muscle.A[0] == pytest.approx(0.0903)
     assert s.muscle.stop == pytest.approx(0.1103)

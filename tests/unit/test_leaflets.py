@@ -86,8 +86,8 @@ def write_gmsh(solid, path, permute=True, quads=None):
 def test_curved_leaflet_from_its_file_is_the_same_leaflet(base, tmp_path):
     """runs/curved_leaflet.toml's leaflet given by its centre-line and as a gmsh Q2 file of
     the same nodes (shuffled): the same mesh, and 4 FSI steps with the same history to
-    1e-10 of each quantity's scale (measured: 6.6e-11 in F_y, the integral of λ^fsi, whose
-    weakly held saw-tooth mode (valvepetsc.fsi); 2.5e-12 in Δp, 6e-14 in the
+    1e-10 of each quantity's scale (measured: 6.6e-11 in F_y, the integral of λ^fsi, which
+    carries a weakly held saw-tooth mode (valvepetsc.fsi); 2.5e-12 in Δp, 6e-14 in the
     tip; the systems differ by the numbering, so by MUMPS's round-off)."""
     run = config.load("runs/curved_leaflet.toml")
     (leaflet,) = run.leaflets
