@@ -67,9 +67,9 @@ class FluidTerm:
     rho, eta : density and dynamic viscosity (SI).
     dt : time step, or ``None`` for the steady equations.
     force : optional body force per volume, ``force(x) -> (…, 2)`` at points (…, 2).
-    degree : quadrature degree.  6 (16 points) under-integrates the degree-8 convective
-        term of straight cells; against degree 8 (25 points) it changed DFG 2D-1's c_D,
-        c_L, Δp by < 1e-8 relative on two meshes (measured) and assembles 1.3–1.7× faster.
+    degree : quadrature degree.  6 (Dunavant's 12 points) under-integrates the degree-8
+        convective term of straight cells; against degree 8 (exact) it moves DFG 2D-1's
+        c_L by 4e-10 relative (README "Quadrature": 5.1's tip path, measured).
 
     The state at tⁿ is ``u_old`` and ``u_grid`` ((n_p2plus, 2) nodal arrays).  The
     bubble's two dofs (element positions ``local``) couple only to their own triangle, so
