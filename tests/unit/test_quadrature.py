@@ -25,6 +25,8 @@ def test_degree_six_is_dunavants_twelve_points_and_not_exact_beyond():
     X, w = triangle(6)
     assert len(w) == 12
     assert _monomial_errors(X, w, 7) > 1e-7  # a degree-6 rule, not more
+    # but close on the degree-8 convective term: 5e-6 (the collapsed 16-point rule: 8e-5)
+    assert _monomial_errors(X, w, 8) < 1e-5
 
 
 def test_line_and_square_rules():
