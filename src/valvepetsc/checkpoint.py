@@ -24,6 +24,7 @@ import numpy as np
 from valvepetsc.config import ConfigError, Run
 
 FORMAT = "valvepetsc fsi checkpoint 2"
+_ABSENT = object()  # a setting one side of a settings comparison does not have
 
 
 class Identity(NamedTuple):
@@ -131,16 +132,21 @@ def check(found: Identity, expected: Identity, path: Path, where: str, resume: b
             raise ConfigError(f"{where}: checkpoint {path} is for another mesh of leaflet {i}")
     if resume:
         key = _first_difference(found.settings, expected.settings)
+        if key is not None and _ABSENT in key[1:]:
+            side = "the checkpoint has" if key[1] is _ABSENT else "this valvepetsc has"
+            raise ConfigError(f"{where}: checkpoint {path} was written by another version of valvepetsc: "
+                              f"{side} no setting {key[0]}")
         if key is not None:
             raise ConfigError(f"{where}: checkpoint {path} was written by another run: its {key[0]} is "
                               f"{key[1]!r}, the run file's {key[2]!r}")
 
 
 def _first_difference(a: Any, b: Any, key: str = "") -> tuple[str, Any, Any] | None:
-    """(dotted key, a's value, b's value) of the first place where ``a`` and ``b`` differ."""
+    """(dotted key, a's value, b's value) of the first place where ``a`` and ``b`` differ;
+    a key only one side has gives ``_ABSENT`` as the other side's value."""
     if isinstance(a, dict) and isinstance(b, dict):
         for k in sorted(set(a) | set(b)):
-            d = _first_difference(a.get(k), b.get(k), f"{key}.{k}" if key else k)
+            d = _first_difference(a.get(k, _ABSENT), b.get(k, _ABSENT), f"{key}.{k}" if key else k)
             if d:
                 return d
         return None

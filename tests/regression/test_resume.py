@@ -12,6 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import h5py
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -149,3 +150,20 @@ def test_error_controlled_run_resumed_bit_for_bit(whole, tmp_path, monkeypatch):
     print(len(rows) - 1, "steps, dt", sorted(dts))
     assert len(dts) >= 3 and rows[0][-1] == "err"
     assert runs["stopped"] == runs["whole"]
+
+
+def test_checkpoint_of_another_version_is_refused(whole, tmp_path, capsys):
+    """A checkpoint whose settings lack one this valvepetsc has (written before the setting
+    existed): ``--resume`` refuses it in one line that names the setting and says why."""
+    shutil.copytree(whole.parent / "out", tmp_path / "out")
+    shutil.copytree(whole.parent / "meshes", tmp_path / "meshes")
+    f = case(tmp_path)
+    (h5,) = (tmp_path / "out").rglob("checkpoint.h5")
+    with h5py.File(h5, "r+") as g:
+        identity = json.loads(g.attrs["identity"])
+        del identity["settings"]["cutcell"]
+        g.attrs["identity"] = json.dumps(identity)
+    capsys.readouterr()
+    assert cli.main(["run", "--resume", str(f)]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.endswith("was written by another version of valvepetsc: the checkpoint has no setting cutcell"), line
