@@ -57,7 +57,7 @@ slab-figures: install       ## Figs. 8-10 and the history of the last 5.1 run (r
 test: test-serial test-mpi  ## all tests: serial, then the mpi ones under mpirun -n 2, 3, 4
 
 test-serial: install
-	$(PY) -m pytest -m "not mpi" $(PYTEST_ARGS)
+	$(PY) -m pytest -m "not mpi" --durations=25 $(PYTEST_ARGS)
 
 test-mpi: install           ## the mpi tests under 2 ranks, then (all but the contact restart) under 3 and 4
 	$(MPIRUN) $(PY) -m pytest -q -m mpi -p no:cacheprovider $(PYTEST_ARGS)

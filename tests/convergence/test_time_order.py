@@ -25,15 +25,15 @@ def _tip(tmp: Path, scheme: str, dt: float) -> np.ndarray:
 
 @pytest.mark.slow
 def test_bdf2_is_second_order_and_euler_first(tmp_path):
-    """The tip at T with Δt = 2 and 1 ms against Δt = 0.25 ms, each scheme against its
-    own: observed orders (measured here 1.19 and 1.86; against 0.125 ms over Δt = 4 …
-    0.5 ms: backward Euler 0.93 / 1.07 / 1.21, BDF2 1.73 / 1.81 / 2.11).  With BDF2
-    falling back to backward Euler the second bound fails."""
+    """The tip at T with Δt = 2, 1 and 0.5 ms, each scheme on its own: observed orders
+    log2(|tip(2) − tip(1)| / |tip(1) − tip(0.5)|) (measured 0.943 and 1.710; against a
+    0.125 ms reference over Δt = 4 … 0.5 ms: backward Euler 0.93 / 1.07 / 1.21, BDF2
+    1.73 / 1.81 / 2.11).  With BDF2 falling back to backward Euler the second bound fails
+    (its order is then the first's); on Δt = 3, 1.5, 0.75 ms BDF2 measures 1.55."""
     orders = {}
     for scheme in ("euler", "bdf2"):
-        ref = _tip(tmp_path, scheme, 2.5e-4)
-        e = [np.abs(_tip(tmp_path, scheme, dt) - ref).max() for dt in (2e-3, 1e-3)]
-        orders[scheme] = np.log2(e[0] / e[1])
+        a, b, c = (_tip(tmp_path, scheme, dt) for dt in (2e-3, 1e-3, 5e-4))
+        orders[scheme] = np.log2(np.abs(a - b).max() / np.abs(b - c).max())
     print("observed orders", orders)
     assert 0.8 <= orders["euler"] <= 1.3
     assert orders["bdf2"] >= 1.6

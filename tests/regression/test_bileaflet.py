@@ -20,11 +20,12 @@ H_F = 0.02  # 5.1's channel height: the half-model's scale of positions
 T_END = 0.048
 
 
-def _history(path: str, tmp: Path, mirror: bool):
-    """The history of a short run of ``path`` in ``tmp`` (output in ``tmp/out``)."""
+def _history(path: str, tmp: Path):
+    """The history of a short run of ``path`` on its mirrored mesh in ``tmp`` (output in
+    ``tmp/out``)."""
     run = config.load(path)
     geometry.build(run.mesh.build, tmp / "slab.msh")
-    mesh = config.MeshSpec(tmp / "slab.msh", mirror=run.mesh.mirror if mirror else None)
+    mesh = config.MeshSpec(tmp / "slab.msh", mirror=run.mesh.mirror)
     run = replace(run, mesh=mesh, output=tmp / "out", snapshots=(),
                   time=replace(run.time, dt=1e-3, t_end=T_END))
     rows = FSISimulation(run, MPI.COMM_SELF, verbose=False).run()
@@ -32,11 +33,14 @@ def _history(path: str, tmp: Path, mirror: bool):
 
 
 @pytest.fixture(scope="module")
-def histories(tmp_path_factory):
-    """(bileaflet, half model), the bileaflet cut where its mirror asymmetry passes 1 % H^f."""
+def histories(tmp_path_factory, slab_first_contact):
+    """(bileaflet, half model), the bileaflet cut where its mirror asymmetry passes 1 % H^f.
+    The half model is 5.1's first contact (conftest.py: the same run file, mesh and Δt)
+    to T_END."""
     where = tmp_path_factory.mktemp("bileaflet")
-    bil = _history("runs/bileaflet_symmetric.toml", where, True)
-    half = _history("runs/slab_contact.toml", tmp_path_factory.mktemp("half"), False)
+    bil = _history("runs/bileaflet_symmetric.toml", where)
+    rows = [r for r in slab_first_contact[1] if r["t"] <= T_END + 1e-9]
+    half = {k: np.array([r[k] for r in rows], float) for k in rows[0] if k != "contact"}
     asym = np.hypot(bil["tip_x"] - bil["tip_x_1"], bil["tip_y"] + bil["tip_y_1"]) / H_F
     broken = bil["t"][asym > 0.01][0] if (asym > 0.01).any() else np.inf
     print(f"mirror asymmetry of the tips {asym.max():.2e} H_f at most, beyond 1 % from t = {broken}")

@@ -54,22 +54,19 @@ def _record_contact(states: list):
 
 
 @pytest.fixture(scope="module")
-def first_contact(tmp):
-    """65 steps of the coupled run (contact starts near t = 0.045 s and holds to the end:
-    its checkpoint, ``c/out/checkpoint.h5``, is a closed valve).  Rows of the history,
-    each with ``contact`` = (λ, δ, active) of all γ^c nodes."""
-    run = slab_run(Path(tmp) / "c")
-    sim = FSISimulation(replace(run, time=time(run, 0.065)), MPI.COMM_SELF, verbose=False)
-    states = []
-    rows = sim.run(after_step=_record_contact(states))
-    assert len(states) == len(rows)
-    return [{**r, "contact": s} for r, s in zip(rows, states)]
+def first_contact(slab_first_contact):
+    """The rows of 65 steps of the coupled run (contact from near t = 0.045 s to the end),
+    each with ``contact`` = (λ, δ, active) of all γ^c nodes (``slab_first_contact``,
+    conftest.py)."""
+    return slab_first_contact[1]
 
 
-def closed_checkpoint(tmp, rows) -> Path:
+@pytest.fixture(scope="module")
+def closed(slab_first_contact) -> Path:
     """The first-contact run's final checkpoint, after checking that its valve is closed."""
+    folder, rows = slab_first_contact
     assert rows[-1]["contact_active"] > 0, "the first-contact run ends open"
-    return Path(tmp) / "c" / "out" / "checkpoint.h5"
+    return folder / "out" / "checkpoint.h5"
 
 
 def test_tip_reaches_axis_without_penetration(first_contact):
@@ -155,7 +152,7 @@ def _hole(lo: float, hi: float):
     return holed
 
 
-def test_leak_while_closed_is_caught(first_contact, tmp, monkeypatch):
+def test_leak_while_closed_is_caught(first_contact, closed, tmp, monkeypatch):
     """Restarted from the closed checkpoint (step 65, in contact since step 45), 4 steps:
 
     (a) production settings: every step closed, |leak| / inflow ≤ LEAK_BOUND (measured
@@ -170,7 +167,7 @@ def test_leak_while_closed_is_caught(first_contact, tmp, monkeypatch):
     contact), so no closed step is left to measure.  ``ends = "cut"`` with
     ``free_end = false`` is the production run here (the tip lies on the wall: no free
     end; measured identical leaks)."""
-    ck = closed_checkpoint(tmp, first_contact)
+    ck = closed
     t0, n = first_contact[-1]["t"], 4
 
     def restart(name):
@@ -248,7 +245,7 @@ def test_restart_reproduces_uninterrupted_run(tmp, request, start):
     t0, src, k = 0.0, None, 4
     if start == "closed":
         rows = request.getfixturevalue("first_contact")
-        t0, src, k = rows[-1]["t"], closed_checkpoint(tmp, rows), 2
+        t0, src, k = rows[-1]["t"], request.getfixturevalue("closed"), 2
 
     def sim(name, restart):
         run = slab_run(Path(tmp) / f"{name}_{start}", checkpoint=config.Checkpoint(every=k, restart=restart))
@@ -287,19 +284,22 @@ def shifted(run, dx):
     return replace(run, leaflets=(replace(s, attach=(s.attach[0] + dx, s.attach[1]), tip=(s.tip[0] + dx, s.tip[1])),))
 
 
-def test_first_release_independent_of_place(tmp):
+def test_first_release_independent_of_place(tmp, first_contact, closed):
     """The peak Δp just after the first release (t ≈ 0.121 s) with the leaflet at its
     place and moved by +0.3 mm (a quarter of the element under the tip) within 2 %
     (issue 9, acceptance 4 asks 5 % over the cycle).  Measured with ``[cutcell] film``
     = 0.01 (the default; 0.05 gives the same): 201.07 / 200.36 Pa (0.35 %).  Without the film rule (``film`` = 0, the film under a
     released tip cut into cells as thin as the gap, 3 µm) 202.0 / 213.0 Pa (5.3 %): at
     +0.3 mm the tip hangs 19 µm above the axis one step after the release instead of
-    75 µm, and Δp overshoots."""
+    75 µm, and Δp overshoots.  The run at its place is the first contact continued from
+    its checkpoint (t = 0.065 s: a restart is bit-identical, as
+    test_restart_reproduces_uninterrupted_run checks)."""
     peaks = []
     for dx in (0.0, 3e-4):
         run = slab_run(Path(tmp) / f"release{dx:g}")
-        run = replace(shifted(run, dx), time=time(run, 0.122))
-        rows = FSISimulation(run, MPI.COMM_SELF, verbose=False).run()
+        run, before = ((replace(run, checkpoint=config.Checkpoint(every=1000, restart=closed)), first_contact)
+                       if dx == 0 else (shifted(run, dx), []))
+        rows = before + FSISimulation(replace(run, time=time(run, 0.122)), MPI.COMM_SELF, verbose=False).run()
         active = [r["contact_active"] > 0 for r in rows]
         assert any(active) and not active[-1], "no release by t = 0.122 s"
         peaks.append(max(r["dp"] for r in rows))

@@ -1,4 +1,7 @@
-"""Bad input: one clear line on stderr, exit status 2, no traceback, nothing written."""
+"""Bad input: one clear line on stderr, exit status 2, no traceback, nothing written.
+The bad run files go through :func:`valvepetsc.cli.main` in this process (a traceback
+would be an exception out of it); the command itself, with its exit status, runs in a
+subprocess where PETSc options or the process's end matter."""
 
 import os
 import re
@@ -9,6 +12,17 @@ from pathlib import Path
 import pytest
 
 BASE = Path("runs/dfg_2d1.toml").read_text()
+
+
+def run_in_process(tmp_path, capsys, text) -> tuple[int, list[str]]:
+    """``valvepetsc run tmp_path/case.toml`` in this process: (status, stderr's lines)."""
+    from valvepetsc import cli
+
+    f = tmp_path / "case.toml"
+    f.write_text(text)
+    capsys.readouterr()
+    code = cli.main(["run", str(f)])
+    return code, capsys.readouterr().err.strip().splitlines()
 
 
 def run_cli(tmp_path, text, *extra):
@@ -35,13 +49,10 @@ CASES = {
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_bad_input(tmp_path, case):
+def test_bad_input(tmp_path, capsys, case):
     text, message = CASES[case]
-    p = run_cli(tmp_path, text, "run")
-    lines = p.stderr.strip().splitlines()
-    assert p.returncode == 2, p.stderr
-    assert len(lines) == 1 and message in lines[0], p.stderr
-    assert "Traceback" not in p.stderr
+    code, lines = run_in_process(tmp_path, capsys, text)
+    assert code == 2 and len(lines) == 1 and message in lines[0], lines
     assert not (tmp_path / "out").exists()
 
 
@@ -66,10 +77,22 @@ def test_missing_run_file(tmp_path):
     assert p.returncode == 2 and "run file not found" in p.stderr
 
 
-def test_check_accepts_shipped_runs():
+def test_check_accepts_shipped_runs(capsys):
+    """Every shipped run file checks: its one ``ok`` line, status 0, nothing on stderr (in
+    this process; ``test_check_exits_0_from_the_command_line`` runs the command itself)."""
+    from valvepetsc import cli
+
     for f in sorted(Path("runs").glob("*.toml")):
-        p = subprocess.run([sys.executable, "-m", "valvepetsc", "check", str(f)], capture_output=True, text=True)
-        assert p.returncode == 0, (f, p.stderr)
+        capsys.readouterr()
+        assert cli.main(["check", str(f)]) == 0, f
+        out, err = capsys.readouterr()
+        assert out.startswith(f"{f}: ok (") and not err, (f, out, err)
+
+
+def test_check_exits_0_from_the_command_line():
+    p = subprocess.run([sys.executable, "-m", "valvepetsc", "check", "runs/slab_contact.toml"],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0 and p.stdout == "runs/slab_contact.toml: ok (fsi)\n" and not p.stderr, p
 
 
 SLAB = Path("runs/slab_contact.toml").read_text()
@@ -85,23 +108,17 @@ FSI_CASES = {
 }
 
 
-def run_one_line(tmp_path, text: str, message: str) -> None:
+def run_one_line(tmp_path, capsys, text: str, message: str) -> None:
     """Run ``text`` as ``tmp_path/case.toml`` (its mesh built beside it): exit 2, one line
     with ``message`` on stderr, no traceback."""
-    f = tmp_path / "case.toml"
-    f.write_text(text)
-    p = subprocess.run([sys.executable, "-m", "valvepetsc", "run", str(f)],
-                       capture_output=True, text=True, timeout=300, cwd=tmp_path)
-    lines = p.stderr.strip().splitlines()
-    assert p.returncode == 2, p.stderr
-    assert len(lines) == 1 and message in lines[0], p.stderr
-    assert "Traceback" not in p.stderr
+    code, lines = run_in_process(tmp_path, capsys, text)
+    assert code == 2 and len(lines) == 1 and message in lines[0], lines
 
 
 @pytest.mark.parametrize("case", sorted(FSI_CASES))
-def test_bad_fsi_input(tmp_path, case):
+def test_bad_fsi_input(tmp_path, capsys, case):
     text, message = FSI_CASES[case]
-    run_one_line(tmp_path, text, message)
+    run_one_line(tmp_path, capsys, text, message)
     assert not (tmp_path / "out").exists()
 
 
@@ -148,9 +165,9 @@ WAVE_CASES = {
 
 
 @pytest.mark.parametrize("case", sorted(WAVE_CASES))
-def test_bad_wall_input(tmp_path, case):
+def test_bad_wall_input(tmp_path, capsys, case):
     text, message = WAVE_CASES[case]
-    run_one_line(tmp_path, text, message)
+    run_one_line(tmp_path, capsys, text, message)
     if case != "folding wall":
         assert not (tmp_path / "out").exists()
 

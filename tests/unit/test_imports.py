@@ -48,12 +48,38 @@ def test_no_import_cycle():
             visit(m, [m])
 
 
+#: a fresh interpreter that loads the third-party libraries once, then imports each module
+#: given in a child forked from it (before MPI starts: the child's import starts it), and
+#: prints the last line of each failure (its status: the number of failures)
+FORKS = """import importlib, os, sys, traceback
+import h5py, meshio, numba, numpy
+failed = 0
+for m in sys.argv[1:]:
+    pid = os.fork()
+    if pid == 0:
+        try:
+            importlib.import_module(m)
+        except BaseException:
+            print(f"{m}: " + traceback.format_exc().strip().splitlines()[-1], flush=True)
+            os._exit(1)
+        os._exit(0)
+    failed += os.waitpid(pid, 0)[1] != 0
+sys.exit(failed)
+"""
+
+
 def test_every_module_imports_alone():
-    code = "import importlib, sys\nfor m in sys.argv[1:]:\n    importlib.import_module(m)"
+    """Each module imports alone, in a child of an interpreter that has imported no
+    valvepetsc module (the third-party libraries are loaded once, before the forks)."""
     env = {**os.environ, "PYTHONPATH": str(SRC)}
-    failed = []
-    for m in MODULES:  # one fresh interpreter per module
-        p = subprocess.run([sys.executable, "-c", code, m], env=env, capture_output=True, text=True)
-        if p.returncode:
-            failed.append(f"{m}: {p.stderr.strip().splitlines()[-1]}")
-    assert not failed, "\n".join(failed)
+    p = subprocess.run([sys.executable, "-c", FORKS, *MODULES], env=env, capture_output=True, text=True,
+                       timeout=600)
+    assert p.returncode == 0 and not p.stdout, p.stdout + p.stderr
+
+
+def test_a_module_that_does_not_import_is_named(tmp_path):
+    (tmp_path / "broken.py").write_text("import valvepetsc.no_such_module\n")
+    env = {**os.environ, "PYTHONPATH": f"{SRC}{os.pathsep}{tmp_path}"}
+    p = subprocess.run([sys.executable, "-c", FORKS, "valvepetsc.io", "broken"], env=env, capture_output=True,
+                       text=True, timeout=600)
+    assert p.stdout == "broken: ModuleNotFoundError: No module named 'valvepetsc.no_such_module'\n", p

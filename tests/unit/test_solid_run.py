@@ -194,11 +194,16 @@ def write_block(path, vectors, count=None):
     return centres
 
 
-def run_cli(tmp_path, text, *command):
+def run_in_process(tmp_path, capsys, text) -> tuple[int, list[str]]:
+    """``valvepetsc run tmp_path/case.toml`` through :func:`valvepetsc.cli.main` in this
+    process (a traceback would be an exception out of it): (status, stderr's lines)."""
+    from valvepetsc import cli
+
     f = tmp_path / "case.toml"
     f.write_text(text)
-    return subprocess.run([sys.executable, "-m", *(command or ("valvepetsc", "run")), str(f)],
-                          capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    capsys.readouterr()
+    code = cli.main(["run", str(f)])
+    return code, capsys.readouterr().err.strip().splitlines()
 
 
 CASES = {
@@ -237,15 +242,12 @@ CASES = {
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_bad_input(tmp_path, case):
+def test_bad_input(tmp_path, capsys, case):
     text, message = CASES[case]
     if "short_field.msh" in text:
         write_block(tmp_path / "short_field.msh", lambda c: np.tile([1.0, 0.0], (len(c), 1)), count=7)
-    p = run_cli(tmp_path, text)
-    lines = p.stderr.strip().splitlines()
-    assert p.returncode == 2, p.stderr
-    assert len(lines) == 1 and message in lines[0], p.stderr
-    assert "Traceback" not in p.stderr
+    code, lines = run_in_process(tmp_path, capsys, text)
+    assert code == 2 and len(lines) == 1 and message in lines[0], lines
     assert not (tmp_path / "out").exists()
 
 
