@@ -1,15 +1,28 @@
 """Test configuration: ``--petsc-options`` feeds PETSc's options database; ``mpi`` tests
-run only under ``mpirun -n N`` (``make test`` does both: N = 2, then 3 and 4)."""
+run only under ``mpirun -n N`` (``make test`` does both: N = 2, then 3 and 4).  Under
+``mpirun`` the ranks agree on every test's outcome (:func:`pytest_runtest_logreport`): a
+test that fails on some ranks only ends the job instead of leaving the others in a
+collective call."""
 
 import gc
 import os
+import sys
+import time
 
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from mpi4py import MPI
 from petsc4py import PETSc
+
+#: Seconds a rank whose test phase failed waits for the other ranks' outcomes before it
+#: takes them to be stuck in a collective call of that test, and ends the job
+AGREE_WAIT = 10.0
+_OUTCOMES = ("passed", "failed", "skipped")
+#: The outcome votes' own communicator (a test's collective calls never match a vote)
+_VOTES = MPI.COMM_WORLD.Dup() if MPI.COMM_WORLD.size > 1 else None
 
 
 def pytest_addoption(parser):
@@ -21,6 +34,31 @@ def pytest_configure(config):
     opts = config.getoption("--petsc-options")
     if opts:
         PETSc.Options().insertString(opts)
+
+
+def pytest_runtest_logreport(report):
+    """Under ``mpirun -n N``: every rank's outcome of each test phase (set-up, call,
+    tear-down) to every rank.  Ranks that disagree, or a failed rank that has not heard
+    from all within :data:`AGREE_WAIT` s, print their report and abort the job (status 1).
+    A phase that fails on every rank goes on as in a serial run."""
+    if _VOTES is None:
+        return
+    mine, votes = np.array([_OUTCOMES.index(report.outcome)], dtype=np.intc), np.empty(_VOTES.size, dtype=np.intc)
+    request, end = _VOTES.Iallgather(mine, votes), time.monotonic() + AGREE_WAIT
+    while not request.Test():
+        if report.failed and time.monotonic() > end:
+            _abort(report, f"the other ranks did not reach its end within {AGREE_WAIT:g} s")
+        time.sleep(0.005)
+    if len(set(votes)) > 1:
+        _abort(report, "the ranks disagree: " + ", ".join(f"rank {r} {_OUTCOMES[v]}" for r, v in enumerate(votes)))
+
+
+def _abort(report, why: str) -> None:
+    rank = MPI.COMM_WORLD.rank
+    text = report.longreprtext if report.failed else ""
+    print(f"\n[rank {rank}] {report.nodeid} ({report.when}) {report.outcome} here; {why}: aborting the job\n{text}",
+          file=sys.stderr, flush=True)
+    MPI.COMM_WORLD.Abort(1)
 
 
 def pytest_collection_modifyitems(config, items):
