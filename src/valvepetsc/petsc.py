@@ -44,7 +44,7 @@ DEFAULTS = MappingProxyType(
 #: of its options can still be overridden.  ``lu``: MUMPS (the defaults).  ``al``: FGMRES on
 #: the augmented-Lagrangian Navier–Stokes system (``al_gamma`` = γ, Pa·s; Benzi & Olshanskii
 #: 2006), preconditioned by the upper block factorisation of PCFIELDSPLIT: the velocity
-#: block by GMRES + BoomerAMG to 10 %, the pressure Schur complement by −(η + γ) M_p⁻¹,
+#: block by GMRES + BoomerAMG to 1 %, the pressure Schur complement by −(η + γ) M_p⁻¹,
 #: exact per cell, plus −(ρ/Δt) (B D⁻¹ Bᵀ)⁻¹ in a time step (one BoomerAMG cycle;
 #: Cahouet & Chabard 1988): ``user`` (:func:`schur_preconditioner`) with
 #: :class:`CahouetChabard`.  ``docs/krylov.md`` has the measurements behind each choice.
@@ -63,7 +63,7 @@ SOLVERS = MappingProxyType({
         "pc_fieldsplit_schur_fact_type": "upper",
         "pc_fieldsplit_schur_precondition": "user",
         "fieldsplit_uf_ksp_type": "gmres",
-        "fieldsplit_uf_ksp_rtol": 0.1,
+        "fieldsplit_uf_ksp_rtol": 0.01,  # 10 %: FGMRES its grow 20 % per doubling of the mesh
         "fieldsplit_uf_ksp_max_it": 100,
         "fieldsplit_uf_pc_type": "hypre",
         "fieldsplit_uf_pc_hypre_boomeramg_coarsen_type": "HMIS",
