@@ -130,6 +130,10 @@ pressure-wave: install      ## pressure wave in a compliant half-channel (issue 
 step-error: install         ## the error-controlled steps' local error estimate on 5.1's approach against Δt/8 steps: order and ratio (issue 28, studies/step_error.py, docs/time-steps.md)
 	$(PY) studies/step_error.py $(ARGS)
 
+.PHONY: time-order
+time-order: install         ## which part of 5.1's coupled BDF2 step sets its order in Δt: the fluid alone, the coupled step on a frozen cut, the full step (issue 28, studies/time_order.py, docs/time-steps.md)
+	$(PY) studies/time_order.py $(ARGS)
+
 .PHONY: newton-floor
 newton-floor: install       ## Newton at the round-off floor (issue 24): Cook's membrane N = 128 through the load stepping; the rigid leaflet at dt = 4 s (studies/newton_floor.py)
 	$(PY) studies/newton_floor.py $(ARGS)
