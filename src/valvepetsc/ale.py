@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from valvepetsc.cutcell.adapt import AdaptedMesh
+from valvepetsc.cutcell.adapt import AdaptedMesh, base_locator
 from valvepetsc.cutcell.curve import CutCellError
 from valvepetsc.cutcell.intersect import vertex_kinds
 from valvepetsc.cutcell.locate import Locator, p2_map
@@ -157,7 +157,7 @@ def carried(old: AdaptedMesh, base: TriMesh) -> np.ndarray:
     out[m.nv + e] = base.midpoints[pos[e]]
     rest = np.flatnonzero(np.isnan(out[:, 0]))
     if len(rest):
-        cell, xi, _ = Locator(b0.cell_coords()).locate(nodes[rest], tol=1e-10)
+        cell, xi, _ = base_locator(b0).locate(nodes[rest], tol=1e-10)
         phi, _ = elements.p2(xi)
         out[rest] = np.einsum("nk,nkd->nd", phi, base.cell_coords()[cell])
     return out

@@ -18,6 +18,7 @@ stay put (the walls' ends are fixed), so the domain changes only where a wall mo
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from valvepetsc.assembly import build_pattern, scatter
 from valvepetsc.fem import elements, quadrature
@@ -36,8 +37,25 @@ class MeshFolded(ValueError):
 
 def jacobian_determinants(mesh: TriMesh, X: np.ndarray = _CHECK) -> np.ndarray:
     """det(dx/dX) (nt, len(X)) of the P2 geometry map at reference points ``X``."""
-    J = elements.geometry_jacobian(mesh.cell_coords(), X)
-    return J[..., 0, 0] * J[..., 1, 1] - J[..., 0, 1] * J[..., 1, 0]
+    return _determinants(np.ascontiguousarray(mesh.cell_coords()), np.ascontiguousarray(elements.p2(X)[1]))
+
+
+@njit(cache=True)
+def _determinants(coords, dphi):
+    """det(dx/dX) (nt, nq) of the P2 cells ``coords`` (nt, 6, 2), ``dphi`` (nq, 6, 2) the
+    P2 basis's reference gradients at the points."""
+    nt, nq = coords.shape[0], dphi.shape[0]
+    out = np.empty((nt, nq))
+    for t in range(nt):
+        for q in range(nq):
+            xX = xY = yX = yY = 0.0
+            for k in range(6):
+                xX += dphi[q, k, 0] * coords[t, k, 0]
+                xY += dphi[q, k, 1] * coords[t, k, 0]
+                yX += dphi[q, k, 0] * coords[t, k, 1]
+                yY += dphi[q, k, 1] * coords[t, k, 1]
+            out[t, q] = xX * yY - xY * yX
+    return out
 
 
 def area(mesh: TriMesh) -> float:
@@ -81,6 +99,7 @@ class MeshMotion:
         data = np.zeros(len(p.indices))
         scatter(data, np.zeros(m), p.rows[0], p.slots[0], self._A[p.cells[0]], np.zeros((0, 0)))
         self._index = index
+        self._near = np.flatnonzero(np.isin(nodes, self.moving).any(axis=1))  # cells the walls' motion reaches
         self._solver = LocalSolver(p.indptr, p.indices, data, PREFIX, settings)
 
     def _stiffness(self, chi: float) -> np.ndarray:
@@ -100,9 +119,9 @@ class MeshMotion:
         (len(moving), 2) of the moving ones."""
         d = np.zeros((self.base.nv + self.base.ne, 2))
         d[self.moving] = d_moving
-        de = d[self._nodes]  # (nt, 6, 2): only fixed nodes carry values yet
-        r = -np.einsum("tab,tbc->tac", self._A, de)
-        rows = self._index[self._nodes]
+        near = self._near  # the other cells' nodes carry no values yet
+        r = -np.einsum("tab,tbc->tac", self._A[near], d[self._nodes[near]])
+        rows = self._index[self._nodes[near]]
         own = rows >= 0
         rhs = np.stack([np.bincount(rows[own], r[..., c][own], minlength=len(self.free)) for c in (0, 1)], axis=1)
         d[self.free] = self._solver.solve(rhs)

@@ -573,7 +573,11 @@ class _Operator:
 
 #: defaults of :class:`LocalSolver` (under its prefix, the run file's ``[petsc]`` table and
 #: the command line): a direct factorisation
-LOCAL_DEFAULTS = MappingProxyType({"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"})
+#: a :class:`LocalSolver`'s defaults: PETSc's own sparse LU, whose triangular solves cost far less than
+#: MUMPS's (the mesh motion of runs/slab_compliant.toml, 6648 unknowns, two right-hand sides: 1.6 ms
+#: against 12.6 ms, the factorisation once per run; measured on a loaded machine)
+LOCAL_DEFAULTS = MappingProxyType({"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "petsc",
+                                   "pc_factor_mat_ordering_type": "nd"})
 
 
 class LocalSolver:

@@ -222,6 +222,12 @@ def _base_data(base: TriMesh) -> _BaseData:
     return d
 
 
+def base_locator(base: TriMesh) -> Locator:
+    """The point locator of the base mesh ``base``, built once while it lives (the cut
+    builds it for the curves' free ends; the §4.6 map of a moving base asks again)."""
+    return _base_data(base).locator
+
+
 def _eval_many(S, g, s):
     s = s[:, None]
     p0, p1, p2 = S[g, 0], S[g, 1], S[g, 2]

@@ -108,6 +108,41 @@ def build_grid(boxes, active):
 
 
 @njit(cache=True)
+def _cell_shapes(coords):
+    """Per P2 cell of ``coords`` (nt, 6, 2): curved (a midside node off its chord's middle by
+    more than 1e-14 of the cell's largest coordinate), Σ_k |δ_k| the midside nodes' offsets
+    from their chords' middles, the largest row 2-norm of the inverse of the straight
+    triangle's Jacobian J (inf where J is singular) and local_coords' size h."""
+    nt = coords.shape[0]
+    curved = np.zeros(nt, dtype=np.bool_)
+    bend = np.zeros(nt)
+    inverse = np.full(nt, np.inf)
+    size = np.zeros(nt)
+    for t in range(nt):
+        c = coords[t]
+        scale = 0.0
+        for i in range(3):
+            scale = max(scale, abs(c[i, 0]), abs(c[i, 1]))
+        off = 0.0
+        for k in range(3):
+            b = (k + 1) % 3
+            dx = c[3 + k, 0] - 0.5 * (c[k, 0] + c[b, 0])
+            dy = c[3 + k, 1] - 0.5 * (c[k, 1] + c[b, 1])
+            off = max(off, abs(dx), abs(dy))
+            bend[t] += np.sqrt(dx * dx + dy * dy)
+        curved[t] = off > 1e-14 * (scale + 1e-300)
+        j00 = c[1, 0] - c[0, 0]
+        j10 = c[1, 1] - c[0, 1]
+        j01 = c[2, 0] - c[0, 0]
+        j11 = c[2, 1] - c[0, 1]
+        det = abs(j00 * j11 - j01 * j10)
+        if det > 0.0:
+            inverse[t] = max(np.sqrt(j00 * j00 + j10 * j10), np.sqrt(j01 * j01 + j11 * j11)) / det
+        size[t] = max(abs(j00) + abs(j10), abs(j01) + abs(j11))
+    return curved, bend, inverse, size
+
+
+@njit(cache=True)
 def _affine_local(coords, t, x, y):
     ax, ay = coords[t, 0, 0], coords[t, 0, 1]
     j00 = coords[t, 1, 0] - ax
@@ -181,13 +216,47 @@ def local_coords(coords, curved, t, x, y):
 
 
 @njit(cache=True)
-def locate_points(coords, curved, active, prefer, geo, dims, ptr, idx, pts, tol):
+def _best(coords, curved, active, prefer, reach, ptr, idx, c, x, y, tol, skip):
+    """The cell of grid cell ``c`` chosen for (x, y) (:func:`locate_points`): (cell, depth,
+    X, Y).  With ``skip`` a curved cell whose straight triangle misses the point by more
+    than its ``reach`` is not inverted: the point is then outside it (:class:`Locator`)."""
+    best = -1e300
+    bestpref = False
+    bt = -1
+    bX = 0.0
+    bY = 0.0
+    for q in range(ptr[c], ptr[c + 1]):
+        t = idx[q]
+        if not active[t]:
+            continue
+        if skip and curved[t]:
+            X, Y, ok = _affine_local(coords, t, x, y)
+            if ok and min(X, Y, 1.0 - X - Y) < -tol - reach[t]:
+                continue
+        X, Y, ok = local_coords(coords, curved, t, x, y)
+        if not ok:
+            continue
+        m = min(X, Y, 1.0 - X - Y)
+        inside = m >= -tol
+        pr = inside and prefer[t]
+        if (pr and not bestpref) or (pr == bestpref and m > best):
+            best = m
+            bestpref = pr
+            bt = t
+            bX = X
+            bY = Y
+    return bt, best, bX, bY
+
+
+@njit(cache=True)
+def locate_points(coords, curved, active, prefer, reach, geo, dims, ptr, idx, pts, tol):
     """Cell and reference coordinates of every point.
 
     Among the active cells holding a point (barycentrics ≥ −tol) it takes a ``prefer``
     cell if there is one, else the cell the point is deepest in.  A point in no cell
     gets the nearest candidate of its grid cell with clamped coordinates and
-    ``found = False`` (cell −1 if the grid cell is empty).
+    ``found = False`` (cell −1 if the grid cell is empty).  Curved cells that cannot hold
+    the point (``reach``, :class:`Locator`) are passed over, unless no cell holds it.
     """
     n = pts.shape[0]
     cell = np.full(n, -1, dtype=np.int64)
@@ -196,34 +265,12 @@ def locate_points(coords, curved, active, prefer, geo, dims, ptr, idx, pts, tol)
     nx, ny = dims[0], dims[1]
     for p in range(n):
         x, y = pts[p, 0], pts[p, 1]
-        i = int(np.floor((x - geo[0]) / geo[2]))
-        j = int(np.floor((y - geo[1]) / geo[3]))
-        best = -1e300
-        bestpref = False
-        bt = -1
-        bX = 0.0
-        bY = 0.0
-        i = min(max(i, 0), nx - 1)
-        j = min(max(j, 0), ny - 1)
-        for jj in range(j, j + 1):
-            for ii in range(i, i + 1):
-                c = jj * nx + ii
-                for q in range(ptr[c], ptr[c + 1]):
-                    t = idx[q]
-                    if not active[t]:
-                        continue
-                    X, Y, ok = local_coords(coords, curved, t, x, y)
-                    if not ok:
-                        continue
-                    m = min(X, Y, 1.0 - X - Y)
-                    inside = m >= -tol
-                    pr = inside and prefer[t]
-                    if (pr and not bestpref) or (pr == bestpref and m > best):
-                        best = m
-                        bestpref = pr
-                        bt = t
-                        bX = X
-                        bY = Y
+        i = min(max(int(np.floor((x - geo[0]) / geo[2])), 0), nx - 1)
+        j = min(max(int(np.floor((y - geo[1]) / geo[3])), 0), ny - 1)
+        c = j * nx + i
+        bt, best, bX, bY = _best(coords, curved, active, prefer, reach, ptr, idx, c, x, y, tol, True)
+        if best < -tol:  # in no cell: the nearest candidate among all
+            bt, best, bX, bY = _best(coords, curved, active, prefer, reach, ptr, idx, c, x, y, tol, False)
         if bt >= 0:
             cell[p] = bt
             found[p] = best >= -tol
@@ -253,9 +300,7 @@ class Locator:
         self.coords = np.ascontiguousarray(coords, dtype=np.float64)
         nt = len(self.coords)
         self.active = np.ones(nt, dtype=np.bool_) if active is None else np.asarray(active, bool)
-        mid = 0.5 * (self.coords[:, [0, 1, 2]] + self.coords[:, [1, 2, 0]])
-        scale = np.abs(self.coords[:, :3]).max(axis=(1, 2)) + 1e-300
-        self.curved = np.abs(self.coords[:, 3:] - mid).max(axis=(1, 2)) > 1e-14 * scale
+        self.curved, self._bend, self._inverse, self._size = _cell_shapes(self.coords)
         self.grid = build_grid(cell_boxes(self.coords), self.active)
 
     def locate(self, pts: np.ndarray, tol: float = 1e-10, prefer: np.ndarray | None = None):
@@ -263,6 +308,14 @@ class Locator:
         pts = np.ascontiguousarray(pts, dtype=np.float64).reshape(-1, 2)
         if prefer is None:
             prefer = np.zeros(len(self.coords), dtype=np.bool_)
-        return locate_points(
-            self.coords, self.curved, self.active, prefer, *self.grid, pts, tol
-        )
+        return locate_points(self.coords, self.curved, self.active, prefer, self.reach(tol), *self.grid, pts, tol)
+
+    def reach(self, tol: float) -> np.ndarray:
+        """(nt,) how far (in barycentrics) a point held by a cell (barycentrics ≥ −``tol``)
+        can lie outside its straight triangle.  The P2 map is the affine one plus
+        Σ_k 4 λ_a λ_b δ_k (δ_k the midside node's offset from its chord's middle), at most
+        (1 + 3 tol)² Σ_k |δ_k| away, the preimage local_coords accepts at most 1e-10 h off
+        the point; J⁻¹ takes that to at most 2 max_i |row_i(J⁻¹)| in each barycentric.
+        1e-9 more covers round-off."""
+        with np.errstate(invalid="ignore"):  # a singular cell: nan, never passed over
+            return 2.0 * self._inverse * ((1.0 + 3.0 * tol) ** 2 * self._bend + 1e-10 * self._size) + 1e-9
