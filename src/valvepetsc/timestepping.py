@@ -290,7 +290,7 @@ class FSISimulation:
         curves = [Curve(self._closed_film(xs[b.nodes][b.mesh.part(b.spec.coupled).nodes])) for b in self.bodies]
         try:
             am = adapt(base, curves, self.cfg.cutcell.eps_hat, self.smoothing,
-                       allow_outside=not initial, ends=self.cfg.cutcell.ends)
+                       allow_outside=not initial, ends=self.cfg.cutcell.ends, chords=self.cfg.cutcell.chords)
             if am.n_chain_breaks:  # checked here, so the step that made it is retried
                 raise CutCellError(f"γ^f has {am.n_chain_breaks} break(s): no fluid edge joins "
                                    "two consecutive γ^f vertices")

@@ -632,3 +632,23 @@ def test_two_curve_ends_near_one_vertex_both_reached():
     for smoothing in (None, SmoothingOptions()):
         am = adapt(BASE, [c1, c2], 0.2, smoothing=smoothing, ends="vertex")
         check_invariants(BASE, am, 0.2, smoothed=True, ends="vertex")
+
+
+
+def test_chord_crossed_by_round_off_kept_whole():
+    """5.1's leaflet at rest and after one step of 15.6 µs (it moved by 1e-10 m; the curves
+    saved from the run): ε̂ puts base vertices on γ^s, and the edges between them are chords
+    the straight leaflet crosses by round-off.  ``chords = "cut"`` cuts them (26, then 30
+    coupling edges: the flicker of docs/time-steps.md), ``"keep"`` keeps them (one cut)."""
+    pytest.importorskip("gmsh")
+    from valvepetsc.cutcell.figure import slab_base
+
+    base, data = slab_base(), Path(__file__).parents[1] / "data"
+    curves = [Curve(np.load(data / f"curve_slab_t{k}.npy")) for k in (0, 1)]
+    cut = [adapt(base, c, 0.2, ends="vertex") for c in curves]
+    kept = [adapt(base, c, 0.2, ends="vertex", chords="keep") for c in curves]
+    assert [am.n_coupling_edges for am in cut] == [26, 30]
+    assert np.array_equal(kept[0].mesh.triangles, kept[1].mesh.triangles)
+    assert kept[1].n_coupling_edges == 26
+    for am in kept:
+        check_invariants(base, am, 0.2, smoothed=True, ends="vertex")

@@ -50,7 +50,7 @@ import numpy as np
 
 from valvepetsc.cutcell.curve import Curve, CutCellError, _line_roots, _segment_bboxes
 from valvepetsc.cutcell.ends import follow, insert_end
-from valvepetsc.cutcell.intersect import MERGE_TOL, apply_eps_rule, merge_hits, vertex_kinds
+from valvepetsc.cutcell.intersect import MERGE_TOL, NEAR_TOL, apply_eps_rule, merge_hits, vertex_kinds
 from valvepetsc.cutcell.locate import Locator
 from valvepetsc.cutcell.smooth import SmoothingOptions, layers_from, smooth, vertex_graph
 from valvepetsc.cutcell.split import NCAND, TEMPLATES, split_triangles
@@ -266,6 +266,7 @@ def adapt(
     max_pass: int = 8,
     allow_outside: bool = False,
     ends: str = "cut",
+    chords: str = "cut",
 ) -> AdaptedMesh:
     """Cut ``base`` along the curves γ^s and return the adapted mesh (§4.1.1–4.1.3).
 
@@ -291,6 +292,10 @@ def adapt(
         cells around them moving with them, and γ^f reaches them
         (:mod:`valvepetsc.cutcell.ends`); ``"cut"``: the paper's cut only, the last piece
         stays a free end (§4.2).
+    chords : ``"keep"``: a base edge whose two ends lie on γ^s (hit or moved there by ε̂)
+        and which γ^s follows within ``NEAR_TOL`` × its length in between is not cut
+        inside: it is a γ^f edge as it stands (:func:`_keep_chords`); ``"cut"``: it is
+        cut where γ^s crosses it, a place set by round-off when γ^s is straight there.
 
     Raises
     ------
@@ -305,11 +310,13 @@ def adapt(
     _validate(base, bd, curves, float(eps_hat), allow_outside)
     if ends not in ("vertex", "cut"):
         raise CutCellError(f"ends must be 'vertex' or 'cut', got {ends!r}")
+    if chords not in ("keep", "cut"):
+        raise CutCellError(f"chords must be 'keep' or 'cut', got {chords!r}")
     args = (base, bd, curves, float(eps_hat), smoothing, curved, float(min_area_ratio), int(max_pass))
-    am = _cut(*args, ends=ends, follow_ends=ends == "vertex")
+    am = _cut(*args, ends=ends, follow_ends=ends == "vertex", keep_chords=chords == "keep")
     if ends == "vertex" and _min_area_ratio(am) < FOLLOW_FLOOR:
         # the ends inserted into the cut instead; the better of the two kept
-        redo = _cut(*args, ends=ends, follow_ends=False)
+        redo = _cut(*args, ends=ends, follow_ends=False, keep_chords=chords == "keep")
         if _min_area_ratio(redo) > _min_area_ratio(am):
             am = redo
     return am
@@ -354,7 +361,7 @@ class _Pass(NamedTuple):
 
 
 def _cut(base, bd, curves, eps_hat, smoothing, curved, min_area_ratio, max_pass, *, ends,
-         follow_ends):
+         follow_ends, keep_chords=False):
     """The stages of :func:`adapt` on validated input: each curve cut in turn
     (:func:`_cut_curve`), the ends made vertices, boundary tags, smoothing (Eq. 17),
     curved γ^f edges (§4.1.3) and the free ends."""
@@ -380,7 +387,7 @@ def _cut(base, bd, curves, eps_hat, smoothing, curved, min_area_ratio, max_pass,
             _add_sag(sag, X, p.chain, ck)
         reach = MERGE_TOL * mbd.hmax + np.minimum(sag, SAG_CAP * mbd.hmax)
         ps = _cut_curve(mesh, mbd, X, c, preset[ci], locked, barrier, reach, eps_hat,
-                        min_area_ratio, max_pass)
+                        min_area_ratio, max_pass, keep_chords)
         pe = _parent_edges(mesh.edges, nv0, node_edge, bd) if ci > 0 else np.arange(base.ne)
         node_edge = np.concatenate([node_edge, pe[ps.cut_e]])
         X, tri, parent = ps.X, ps.tri, parent[ps.parent]
@@ -587,8 +594,9 @@ def _add_sag(sag, X, chain, c):
 
 
 def _cut_curve(mesh, bd, X, c, preset, locked, barrier, reach, eps_hat, min_area_ratio,
-               max_pass):
-    """Cut ``mesh`` (positions ``X``) along one curve: ε̂ rule, new nodes, split (§4.1.1).
+               max_pass, keep_chords=False):
+    """Cut ``mesh`` (positions ``X``) along one curve: ε̂ rule, new nodes, split (§4.1.1);
+    with ``keep_chords`` no cut inside an edge that γ^s follows (:func:`_keep_chords`).
 
     ``preset`` : (vertex, segment, s) of the ends that vertices already sit at;
     ``locked`` : vertices on other curves, each merged into this one within ``reach``
@@ -619,6 +627,8 @@ def _cut_curve(mesh, bd, X, c, preset, locked, barrier, reach, eps_hat, min_area
         float(min_area_ratio), on_seg, on_s, int(max_pass), end_g, end_s, seg_next, locked,
         barrier,
     )
+    if keep_chords and not c.closed:
+        _keep_chords(cut, sg, ss, E0, S, on_seg, on_s)
     # vertex hits: snap interior ones exactly onto γ^s (not those on an earlier curve)
     hit = np.flatnonzero(on_seg >= 0)
     snap = hit[(bd.vkind[hit] == 0) & ~locked[hit]]
@@ -675,6 +685,32 @@ def _cut_curve(mesh, bd, X, c, preset, locked, barrier, reach, eps_hat, min_area
                                              TEMPLATES, NCAND)
     return _Pass(Xall, tri, parent, cut_e, chain, (rec_e.copy(), rec_v.copy(), rec_t.copy()),
                  tt[cut_e].copy(), action[cut_e].copy(), int(misses))
+
+
+def _keep_chords(cut, sg, ss, E, S, on_seg, on_s, samples: int = 8) -> None:
+    """Drop (in ``cut``) the cuts inside edges whose two ends lie on the open curve ``S``
+    (places ``on_seg``, ``on_s``) with the cut's place between theirs, where the curve
+    between them stays within ``NEAR_TOL`` × the edge's length of it: such an edge is a
+    chord of γ^s that the curve crosses only by its round-off (5.1's straight leaflet:
+    a vertex wandering along the edge from one step to the next, docs/time-steps.md)."""
+    e = np.flatnonzero(cut)
+    e = e[(on_seg[E[e, 0]] >= 0) & (on_seg[E[e, 1]] >= 0)]
+    a, b = E[e, 0], E[e, 1]
+    if not len(e):
+        return
+    ta, tb, tc = on_seg[a] + on_s[a], on_seg[b] + on_s[b], sg[e] + ss[e]
+    lo, hi = np.minimum(ta, tb), np.maximum(ta, tb)
+    pa, pb = _eval_many(S, on_seg[a], on_s[a]), _eval_many(S, on_seg[b], on_s[b])
+    d = pb - pa
+    length = np.linalg.norm(d, axis=1)
+    m = len(S)
+    far = np.zeros(len(e))
+    for f in np.linspace(0.0, 1.0, samples + 2)[1:-1]:
+        t = lo + f * (hi - lo)
+        k = np.minimum(np.floor(t).astype(np.int64), m - 1)
+        q = _eval_many(S, k, t - k) - pa
+        far = np.maximum(far, np.abs(q[:, 0] * d[:, 1] - q[:, 1] * d[:, 0]) / length)
+    cut[e[(lo < tc) & (tc < hi) & (far <= NEAR_TOL * length)]] = False
 
 
 def _smooth(X, tri, edges, tri_edges, gamma_v, smoothing):
