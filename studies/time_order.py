@@ -1,7 +1,7 @@
 """Which part of 5.1's coupled step sets its order in Δt (issue 28): BDF2's global error
 from rest at t = T against a finer reference, for the pieces of the step one at a time.
 
-    .venv/bin/python studies/time_order.py [--parts fluid,frozen,full] [--T 0.016]
+    .venv/bin/python studies/time_order.py [--parts fluid,frozen,full,keep] [--T 0.016]
         [--steps 2e-3,1e-3,5e-4,2.5e-4,1.25e-4] [--ref 6.25e-5]
 
 ``runs/slab_contact.toml`` with ``scheme = "bdf2"`` from rest (the first step backward
@@ -15,6 +15,7 @@ Euler) to T, before contact, at each Δt of ``--steps`` and at ``--ref``; three 
   (``after_step``) the state's velocity is put back on that mesh unmapped, with no grid
   velocity.  The coupling then ties the fixed γ^f to the leaflet's material points.
 - ``full``: the step as it is (§4.6: M* cut along γ^s(xⁿ), u mapped to M** after it).
+- ``keep``: the full step with ``[cutcell] chords = "keep"`` (the cut no longer flickers).
 
 Errors at T: the leaflet's configuration (rms over its nodes / its size, the unit of the
 error-controlled steps' estimate), the tip's path (rms over the coarsest Δt's step ends in
@@ -41,7 +42,7 @@ from valvepetsc import config, stepsize  # noqa: E402
 from valvepetsc.timestepping import FSISimulation  # noqa: E402
 
 OUT = Path("out/time_order")
-PARTS = ("fluid", "frozen", "full")
+PARTS = ("fluid", "frozen", "full", "keep")
 
 
 def frozen(sim: FSISimulation):
@@ -64,9 +65,9 @@ def final(part: str, dt: float, T: float) -> dict:
     run = config.load("runs/slab_contact.toml")
     run = replace(run, snapshots=(), output=OUT / part / f"dt{dt:g}",
                   time=replace(run.time, scheme="bdf2", dt=dt, t_end=T, save_every=None),
-                  cutcell=replace(run.cutcell, coupling=part != "fluid"))
+                  cutcell=replace(run.cutcell, coupling=part != "fluid", chords="keep" if part == "keep" else "cut"))
     sim = FSISimulation(run, MPI.COMM_WORLD, verbose=False)
-    rows = sim.run(after_step=frozen(sim) if part != "full" else None)
+    rows = sim.run(after_step=frozen(sim) if part in ("fluid", "frozen") else None)
     row = rows[-1]
     probes = [row[f"u{c}_{p}"] for p in run.probes for c in "xy"]
     tips = {round(r["t"] / dt): np.array([r["tip_x"], r["tip_y"]]) for r in rows}  # by step number
@@ -77,7 +78,7 @@ def final(part: str, dt: float, T: float) -> dict:
 
 def table(part: str, hs: list[float], runs: list[dict], ref: dict) -> None:
     """Print the errors of ``runs`` (steps ``hs``) against ``ref`` and their orders."""
-    same_mesh = part != "full"
+    same_mesh = part in ("fluid", "frozen")
     def path(r):  # the tip over time: rms at the coarsest run's step ends, / the leaflet's size
         n = round(hs[0] / r["dt"]), round(hs[0] / ref["dt"])
         k = [i for i in runs[0]["tips"]]
