@@ -38,9 +38,12 @@ def test_muscle_stops_at_the_wall(tmp_path):
 def test_second_closure_independent_of_place_with_clearance(tmp_path):
     """Issue 9, acceptance 4 on 5.2's coarse+ mesh, in brief: with ``[contact] clearance`` =
     10 µm the second closure (the face settling on the axis) starts at the same step for
-    the leaflet at its place and moved by +0.3 and +0.6 mm (Δt = 0.5 ms; measured 0.1695 s
-    in all three).  Without the clearance the squeeze film under the face decides it:
-    0.1775 / 0.1775 / 0.1805 s, after this test's end."""
+    the leaflet at its place and moved by +0.3 and +0.6 mm.  The run takes Δt = 1 ms to
+    0.15 s (the first closure and release, 0.087 and 0.14 s) and restarts from that
+    checkpoint with Δt = 0.5 ms to 0.172 s: measured 0.1690 s in all three (with Δt = 0.5 ms
+    throughout 0.1695 s in all three).  Without the clearance the squeeze film under the face
+    decides it: 0.1775 / 0.1775 / 0.1805 s at Δt = 0.5 ms throughout, after this test's end,
+    and no second closure by 0.172 s with this test's steps either."""
     import sys
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "studies"))
@@ -50,9 +53,13 @@ def test_second_closure_independent_of_place_with_clearance(tmp_path):
     geometry.build(run.mesh.build, tmp_path / "m.msh")
     starts = []
     for dx in study.SHIFTS:
-        r = study.case("runs/mitral_coarse+.toml", f"m{dx}", dx, t_end=0.172, dt_scale=0.5, clearance=1e-5)
-        r = replace(r, mesh=config.MeshSpec(tmp_path / "m.msh"), output=tmp_path / f"out{dx}")
-        rows = FSISimulation(r, MPI.COMM_SELF, verbose=False).run()
+        rows = []
+        for part, t_end, dt_scale, restart in (("a", 0.15, 1.0, None),
+                                               ("b", 0.172, 0.5, tmp_path / f"a{dx}" / "checkpoint.h5")):
+            r = study.case("runs/mitral_coarse+.toml", f"m{dx}", dx, t_end=t_end, dt_scale=dt_scale, clearance=1e-5)
+            r = replace(r, mesh=config.MeshSpec(tmp_path / "m.msh"), output=tmp_path / f"{part}{dx}",
+                        checkpoint=replace(r.checkpoint, restart=restart))
+            rows += FSISimulation(r, MPI.COMM_SELF, verbose=False).run()
         on = np.array([row["contact_active"] > 0 for row in rows])
         t = np.array([row["t"] for row in rows])
         second = t[1:][on[1:] & ~on[:-1] & (t[1:] > 0.15)]  # contact switching on after the first release
