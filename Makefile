@@ -59,9 +59,21 @@ test: test-serial test-mpi  ## all tests: serial, then the mpi ones under mpirun
 test-serial: install
 	$(PY) -m pytest -m "not mpi" --durations=25 $(PYTEST_ARGS)
 
-test-mpi: install           ## the mpi tests under 2 ranks, then (all but the contact restart) under 3 and 4
+# What each rank count checks (recursive bisection of the base mesh, numbering.partition):
+# 2 ranks, every mpi test: one rank boundary; 5.1's leaflet (solid, lambda^fsi, lambda^c rows)
+#   all on rank 0, rank 1 has none.
+# 3 ranks, all but the contact restart: a middle rank with two neighbours; 5.1's leaflet split
+#   between ranks 0 and 1 (the one count that cuts it); vertices of the 3D duct
+#   shared by three ranks.
+# 4 ranks, all but test_slab.py: DFG 2D-1 cut across the channel too (ranks 0 and 1 above and
+#   below the cylinder, rank 2 beside both and rank 3: three neighbours; 3 ranks cut it in
+#   strips), vertices of the duct shared by four ranks.  test_slab.py is left out:
+#   5.1's slab is cut in four strips with the leaflet wholly on rank 1, a case 2 and 3 ranks
+#   cover between them (solid on one rank, on a rank starting past row 0, on none).
+test-mpi: install           ## the mpi tests under 2 ranks, then (all but the contact restart) under 3, some under 4
 	$(MPIRUN) $(PY) -m pytest -q -m mpi -p no:cacheprovider $(PYTEST_ARGS)
-	for n in 3 4; do mpirun -n $$n $(PY) -m pytest -q -m mpi -k "not in_contact" -p no:cacheprovider $(PYTEST_ARGS) || exit 1; done
+	mpirun -n 3 $(PY) -m pytest -q -m mpi -k "not in_contact" -p no:cacheprovider $(PYTEST_ARGS)
+	mpirun -n 4 $(PY) -m pytest -q -m mpi --ignore tests/regression/test_slab.py -p no:cacheprovider $(PYTEST_ARGS)
 
 dfg-2d1: install            ## DFG 2D-1 (steady, Re = 20) with errors against the reference
 	$(PY) -m valvepetsc run $(RUN_FLAGS) runs/dfg_2d1.toml $(ARGS)
