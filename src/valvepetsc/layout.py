@@ -82,8 +82,8 @@ class Layout:
         idx = system.index[self.field_slice(name)]
         idx = np.sort(idx[(idx >= system.r0) & (idx < system.r1)]).astype(PETSc.IntType)
         iset = PETSc.IS().createGeneral(idx, comm=self.comm)
-        if len(idx) % WIDTH[name] == 0:  # a node's components, a cell's pressures: together
-            iset.setBlockSize(WIDTH[name])
+        if len(idx) % self.width[name] == 0:  # a node's components, a cell's pressures: together
+            iset.setBlockSize(self.width[name])
         return iset
 
     def set_fieldsplit(self, pc: PETSc.PC, system) -> None:

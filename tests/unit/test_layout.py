@@ -1,5 +1,7 @@
 """Layout with one block per body in the solid fields (§4.5 with several leaflets)."""
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 from mpi4py import MPI
@@ -33,3 +35,15 @@ def test_one_body_is_the_plain_field_numbering():
 def test_blocks_only_in_body_fields():
     with pytest.raises(KeyError, match="blocks per body"):
         Layout({"uf": [4, 4]}, MPI.COMM_SELF)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_field_index_sets_group_a_nodes_components(dim):
+    """The fieldsplit index sets' block sizes are the fields' widths in the layout's
+    dimension (AMG coarsens a node's velocity components, a cell's pressures, together):
+    3 velocity components and 4 pressures per cell in 3D, not the 2D widths."""
+    n = 12 * 2 * 3 * 4  # divisible by every width
+    layout = Layout({"uf": n, "pf": n}, MPI.COMM_SELF, dim=dim)
+    system = SimpleNamespace(index=np.arange(layout.size), r0=0, r1=layout.size)
+    assert layout.field_is("uf", system).getBlockSize() == dim
+    assert layout.field_is("pf", system).getBlockSize() == dim + 1
