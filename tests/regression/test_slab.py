@@ -16,11 +16,12 @@ from valvepetsc.timestepping import FSISimulation, StepFailure
 
 H_F = 0.02  # channel height (Table 1): the scale of positions
 U_MAX = 0.2  # inflow amplitude u_max (Table 2): the scale of velocities
-# Leakage / inflow on a closed step.  Measured on the production settings: at most
-# 2.3e-3 over the first contact and 2.2e-3 over the 4 steps restarted from the closed
-# checkpoint (6.1e-3, at the step contact starts, on the slab mesh before its inlet
-# corner was refined); with a 1 mm hole in γ^f at least 2.65e-2 on every closed step
-# (test_leak_while_closed_is_caught).  0.01 is 4× the first and 2.65× below the second.
+# Leakage / inflow on a closed step.  Measured on the production settings (343e33f): at
+# most 1.84e-4 over the first contact and 4.26e-5 over the 4 steps restarted from the
+# closed checkpoint (6.1e-3, at the step contact starts, on the slab mesh before its
+# inlet corner was refined); with a 1 mm hole in γ^f at least 2.48e-2 on every closed
+# step (test_leak_while_closed_is_caught).  0.01 is 54× the first and 2.48× below the
+# last.
 LEAK_BOUND = 0.01
 
 
@@ -156,11 +157,11 @@ def test_leak_while_closed_is_caught(first_contact, closed, tmp, monkeypatch):
     """Restarted from the closed checkpoint (step 65, in contact since step 45), 4 steps:
 
     (a) production settings: every step closed, |leak| / inflow ≤ LEAK_BOUND (measured
-        ≤ 2.2e-3);
+        ≤ 4.26e-5);
     (b) the coupling broken on one of the 20 solid segments of γ^s (σ ∈ [9, 10), mid
         leaflet, ≈ 1.1 mm of 21.5 mm): the valve stays closed (contact on every step)
-        and every closed step reads |leak| / inflow > LEAK_BOUND (measured 2.65e-2 …
-        1.04e-1).
+        and every closed step reads |leak| / inflow > LEAK_BOUND (measured 2.48e-2 …
+        1.03e-1).
 
     Why not ``coupling = false``: the quasi-static leaflet then carries no load and
     springs back to its reference shape in one step (measured: tip at (9, 0.1) cm, no
