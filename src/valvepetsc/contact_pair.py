@@ -75,6 +75,7 @@ its multipliers as ``lc[first + i]`` of the slave body's block for slave chain n
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
@@ -84,6 +85,7 @@ from valvepetsc.fem import q2
 from valvepetsc.fem.quadrature import gauss_line
 from valvepetsc.kernels.contact_pair import pair_nodes, signed_distances
 from valvepetsc.mesh import MeshError
+from valvepetsc.problem import Body, Share
 
 
 #: The gap of each node's complementarity row (:class:`PairContactTerm`).
@@ -344,3 +346,45 @@ class PairContactTerm:
         """Total contact force (2,) on the slave, ∫ λ_h n ds."""
         _, b, *_ = self._evaluate(x, np.arange(self.ms), False)
         return -b[:, :10].reshape(-1, 5, 2).sum(axis=(0, 1))
+
+
+#: The history columns of each leaflet–leaflet contact (suffixed ``_k`` for pair k ≥ 1):
+#: active slave nodes, their total and smallest λ, the smallest gap.
+PAIR_COLUMNS = ("pair_active", "pair_force", "pair_gap_min", "pair_lambda_min")
+
+
+@dataclass(frozen=True, eq=False)
+class ContactPair(Body):
+    """A leaflet–leaflet contact of a run (pair ``index``), a body of the step's problem
+    (:mod:`valvepetsc.problem`) with no blocks of its own: the slave and master leaflets,
+    their γ^c chains, where the slave's multipliers start in its ``lc`` block, both
+    leaflets' nodes in the run's configuration, the scaling c and the gap rule."""
+
+    slave: int
+    master: int
+    slave_chain: np.ndarray
+    master_chain: np.ndarray
+    first: int
+    nodes: tuple[slice, slice]
+    c: float
+    gap: str
+    index: int
+
+    def share(self, level, own, blocks) -> Share:
+        """Its term of the step (Eq. 15 between the leaflets at x̃)."""
+        sc = level.scheme
+        term = PairContactTerm(self.slave_chain, self.master_chain, level.layout,
+                               (sc.xs[self.nodes[0]], sc.xs[self.nodes[1]]), self.c, sc.dt, self.first,
+                               gap=self.gap, bodies=(self.slave, self.master))
+        return Share((term,), roles={"pair": term})
+
+    def columns(self) -> tuple[str, ...]:
+        return tuple(c if self.index == 0 else f"{c}_{self.index}" for c in PAIR_COLUMNS)
+
+    def row(self, sample) -> dict:
+        """Active slave nodes, their λ and the smallest gap seen."""
+        lam, delta, active = sample.problem.share(self).roles["pair"].state(sample.x)
+        seen = np.isfinite(delta)
+        vals = (int(active.sum()), float(lam[active].sum()), float(delta[seen].min()) if seen.any() else float("nan"),
+                float(lam[active].min()) if active.any() else float("nan"))
+        return dict(zip(self.columns(), vals))

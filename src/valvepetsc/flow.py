@@ -20,13 +20,12 @@ from valvepetsc.collective import on_root
 from valvepetsc.config import ConfigError, Run
 from valvepetsc.fluid import (FluidTerm, VelocityConditions, fluid_sizes, natural_terms, residual_scales,
                               velocity_dofs, velocity_scale)
-from valvepetsc.layout import Layout
 from valvepetsc.mesh import MeshError, TriMesh, mirrored, read_msh
 from valvepetsc.motion import MeshFolded, MeshMotion, area, volume_balance
 from valvepetsc.numbering import cell_ranks
 from valvepetsc.outlets import outlets_of
-from valvepetsc.problem import shifted
-from valvepetsc.walls import Scheme, walls_of
+from valvepetsc.problem import Own, layout_of, shifted
+from valvepetsc.walls import walls_of
 
 
 def load_mesh(run: Run, comm: MPI.Comm) -> TriMesh:
@@ -119,8 +118,8 @@ class FlowSimulation:
         self.mesh = load_mesh(run, comm)
         _check_dimension(run, self.mesh.dim)
         self.walls = walls_of(run, self.mesh)
-        self.layout = Layout({**fluid_sizes(self.mesh), "uw": [w.n for w in self.walls] or 0,
-                              "lw": [2 * w.n for w in self.walls] or 0}, comm, dim=self.mesh.dim)
+        self.layout = layout_of(fluid_sizes(self.mesh), [w.blocks(None, None) for w in self.walls], comm,
+                                self.mesh.dim)
         try:
             self.bcs = VelocityConditions(self.mesh, self.layout, run.bcs)
             self.outlets = outlets_of(run, self.mesh, self.walls)
@@ -131,7 +130,7 @@ class FlowSimulation:
                                  run.motion.stiffening) if self.walls else None
         self.reuse = newton.Reuse()  # the mesh's topology never changes: one pattern, one analysis
         s = residual_scales(self.mesh, run.fluid.rho, run.fluid.eta, velocity_scale(run.bcs, run.fluid.rho))
-        self.scales = {**s, "uw": s["uf"], "lw": s["pf"]}  # Newton's stopping test (wall rows: forces)
+        self.scales = {**s, **{k: v for w in self.walls for k, v in w.scales(s).items()}}  # Newton's stopping test
         dt = None if run.time.steady else run.time.dt
         first = self._system(self.start(), 0.0, dt, None)
         self.fluid, self.naturals, self.dirichlet, self.assembler = first.fluid, first.naturals, first.dirichlet, \
@@ -171,8 +170,8 @@ class FlowSimulation:
         pc = _shifted(st, "pc", w)
         outlets = [o.term(mesh, lay, dte, p) for o, p in zip(self.outlets, pc)]
         terms, fixed = [fluid, *naturals, *outlets], [self.bcs.dofs]
-        for wall, sc in zip(self.walls, self.wall_schemes(st, dte, w)):
-            wt, wd = wall.terms(lay, sc, self.bcs.dofs)
+        for wall, z in zip(self.walls, self.wall_shifts(st, w)):
+            wt, wd = wall.terms(lay, wall.scheme(dte, z), self.bcs.dofs)
             terms += wt
             fixed.append(wd)
         dofs = np.concatenate(fixed)
@@ -181,11 +180,10 @@ class FlowSimulation:
         return FlowStep(mesh, fluid, naturals, outlets, dirichlet,
                         Assembler(lay, terms, dirichlet, ranks=[self.ranks]))
 
-    def wall_schemes(self, st: FlowState, dte: float, w: float | None) -> list[Scheme]:
-        """Each wall's scheme for the step from ``st``: Δt_eff and the shifted η̃, ṽ."""
+    def wall_shifts(self, st: FlowState, w: float | None) -> list[np.ndarray]:
+        """Each wall's own state (η, v) shifted for the step from ``st``."""
         before = st.walls if w is None else st.prev.walls
-        return [Scheme(dte, *(_shift(now, old, w) for now, old in zip(ws, wb)))
-                for ws, wb in zip(st.walls, before)]
+        return [_shift(ws, wb, w) for ws, wb in zip(st.walls, before)]
 
     # -- derived quantities ------------------------------------------------------------
     def quantities(self, x: np.ndarray, step: FlowStep | None = None) -> dict[str, float]:
@@ -301,7 +299,7 @@ class FlowSimulation:
             st = nxt
             if self.walls:
                 for w, ws in zip(self.walls, st.walls):
-                    row.update(w.row(ws))
+                    row.update(w.values(ws))
                 row.update(volume=area(st.mesh), inflow_volume=st.inflow)
             row["step_s"] = perf_counter() - ts
             hist.append(row)
@@ -335,7 +333,8 @@ class FlowSimulation:
         walls turn a cell over."""
         dte = _effective(dt, w)
         u = sy.fluid.velocity(x).copy()
-        walls = tuple(wl.advance(self.layout, x, sc) for wl, sc in zip(self.walls, self.wall_schemes(st, dte, w)))
+        walls = tuple(wl.advance(self.layout, x, dte, Own(ws, z))
+                      for wl, ws, z in zip(self.walls, st.walls, self.wall_shifts(st, w)))
         pc = tuple(o.advance(term.flux(x), dte, p) for o, term, p in zip(self.outlets, sy.outlets,
                                                                          _shifted(st, "pc", w)))
         mesh, d, u_grid, inflow = self.mesh, st.d, st.u_grid, st.inflow

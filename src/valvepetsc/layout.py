@@ -1,14 +1,12 @@
-"""Global numbering of the six unknown fields of §4.5, the compliant walls' two, and their
-PETSc index sets.
+"""Global numbering of the fields of §4.5 and their PETSc index sets.
 
-The global vector is field-contiguous in the order ``uf pf us ps lf lc uw lw``; a field's
-local index ``i`` is global ``offset[name] + i``.  ``uw`` is a compliant wall's normal
-velocity (one per wall node), ``lw`` its coupling multiplier (two per wall node,
-:mod:`valvepetsc.walls`).  The body fields (``us ps lf lc`` of the leaflets, ``uw lw`` of
-the walls) hold one contiguous block per body, in body order (§4.5 with several solids):
-:meth:`Layout.dofs` numbers a body's nodes, cells or multipliers in one place.  Which
-rank owns which rows is the assembler's :class:`~valvepetsc.numbering.Numbering`, a
-permutation of this index.
+The global vector is field-contiguous: the six fields of §4.5 in the order ``uf pf us ps
+lf lc``, then the fields a body of another kind brings (a compliant wall's ``uw lw``,
+:mod:`valvepetsc.walls`), in the order the sizes name them, each with its width; a field's
+local index ``i`` is global ``offset[name] + i``.  The body fields (all but ``uf pf``) hold
+one contiguous block per body, in body order (§4.5 with several solids): :meth:`Layout.dofs`
+numbers a body's nodes, cells or multipliers in one place.  Which rank owns which rows is
+the assembler's :class:`~valvepetsc.numbering.Numbering`, a permutation of this index.
 """
 
 from __future__ import annotations
@@ -21,36 +19,41 @@ from petsc4py import PETSc
 
 import numpy as np
 
-FIELDS = ("uf", "pf", "us", "ps", "lf", "lc", "uw", "lw")
-#: Fields with one block per body.
-BODY_FIELDS = ("us", "ps", "lf", "lc", "uw", "lw")
+#: The fields of §4.5, always present (size 0 where a run has none).
+FIELDS = ("uf", "pf", "us", "ps", "lf", "lc")
+#: The fields with one value: the fluid's.
+FLUID_FIELDS = ("uf", "pf")
 #: Dofs per node (velocities), per cell (P1disc pressures) or per multiplier, in 2D; in 3D
 #: the fluid's are 3 and 4 (:attr:`Layout.width`).
-WIDTH = MappingProxyType({"uf": 2, "pf": 3, "us": 2, "ps": 3, "lf": 1, "lc": 1, "uw": 1, "lw": 2})
+WIDTH = MappingProxyType({"uf": 2, "pf": 3, "us": 2, "ps": 3, "lf": 1, "lc": 1})
 
 
 class Layout:
     """Sizes, offsets and body blocks of the fields (§4.5).
 
     ``sizes[f]`` is the size of field ``f``; for the body fields it may be a sequence,
-    the sizes of the bodies' blocks (a plain number: one body).  ``dim`` is the fluid
-    mesh's dimension: ``width`` the dofs per fluid node (d) and per fluid cell (d + 1).
+    the sizes of the bodies' blocks (a plain number: one body).  A field beyond
+    :data:`FIELDS` needs its dofs per item in ``widths``.  ``dim`` is the fluid mesh's
+    dimension: ``width`` the dofs per fluid node (d) and per fluid cell (d + 1).
+    ``fields`` the fields in their order in the global vector.
     """
 
     def __init__(self, sizes: Mapping[str, int | Sequence[int]], comm: MPI.Comm = MPI.COMM_WORLD,
-                 dim: int = 2):
-        unknown = set(sizes) - set(FIELDS)
+                 dim: int = 2, widths: Mapping[str, int] = MappingProxyType({})):
+        self.fields = FIELDS + tuple(f for f in sizes if f not in FIELDS)
+        unknown = [f for f in self.fields if f not in WIDTH and f not in widths]
         if unknown:
-            raise KeyError(f"unknown fields {sorted(unknown)}; fields are {FIELDS}")
+            raise KeyError(f"fields {unknown} need their widths; the fields of §4.5 are {FIELDS}")
         self.comm = comm
-        self.width = MappingProxyType({**WIDTH, "uf": dim, "pf": dim + 1})
-        blocks = {f: tuple(int(b) for b in np.atleast_1d(sizes.get(f, 0))) for f in FIELDS}
-        if any(len(blocks[f]) > 1 for f in FIELDS if f not in BODY_FIELDS):
-            raise KeyError(f"only the fields {BODY_FIELDS} have blocks per body")
+        self.width = MappingProxyType({**{f: widths.get(f, WIDTH.get(f)) for f in self.fields},
+                                       "uf": dim, "pf": dim + 1})
+        blocks = {f: tuple(int(b) for b in np.atleast_1d(sizes.get(f, 0))) for f in self.fields}
+        if any(len(blocks[f]) > 1 for f in FLUID_FIELDS):
+            raise KeyError(f"the fluid's fields {FLUID_FIELDS} have no blocks per body")
         self.blocks = MappingProxyType(blocks)
         self.sizes = MappingProxyType({f: sum(b) for f, b in blocks.items()})
         off, n = {}, 0
-        for f in FIELDS:
+        for f in self.fields:
             off[f] = n
             n += self.sizes[f]
         self.offset = MappingProxyType(off)
@@ -88,4 +91,4 @@ class Layout:
 
     def set_fieldsplit(self, pc: PETSc.PC, system) -> None:
         """Name the non-empty fields on ``pc`` so ``-pc_type fieldsplit`` can use them."""
-        pc.setFieldSplitIS(*[(f, self.field_is(f, system)) for f in FIELDS if self.sizes[f]])
+        pc.setFieldSplitIS(*[(f, self.field_is(f, system)) for f in self.fields if self.sizes[f]])

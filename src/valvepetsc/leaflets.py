@@ -21,6 +21,7 @@ from valvepetsc.config import ConfigError, CutCell, Leaflet
 from valvepetsc.fsi import Coupling, coupling_terms
 from valvepetsc.mesh import MeshError, TriMesh
 from valvepetsc.muscle import ChordTerm
+from valvepetsc.problem import Blocks, Body as _Body, Share
 from valvepetsc.solid import ContactTerm, Inertia, SolidTerm
 from valvepetsc.solidmesh import SolidMesh, from_quads, strip, strip_along
 
@@ -32,10 +33,13 @@ SAMPLES = 64
 
 
 @dataclass(frozen=True, eq=False)
-class Body:
+class Body(_Body):
     """One leaflet of a run, placed: its settings, Q2 mesh, index, where its nodes sit in the
     run's configuration ``xs`` (the bodies' nodes one after the other), its γ^c nodes, the
-    tip (the coupled side's last node) and its muscle's rod length ℓ."""
+    tip (the coupled side's last node) and its muscle's rod length ℓ.  A body of the step's
+    problem (:class:`valvepetsc.problem.Body`) whose state (xⁿ, u_s, …) the runner carries,
+    since it cuts the mesh; its history columns are the valve's
+    (:class:`valvepetsc.quantities.Valve`: a section's leakage is shared by its leaflets)."""
 
     spec: Leaflet
     mesh: SolidMesh
@@ -72,9 +76,22 @@ class Body:
         return Coupling(adapted, self.mesh, self.spec.coupled, cutcell.free_end, cutcell.multiplier == "p1",
                         self.index)
 
-    def blocks(self, coupling: Coupling | None) -> dict[str, int]:
-        """The sizes of its blocks of the layout's solid fields in a step with ``coupling``."""
-        return {"us": self.n_us, "ps": 3 * self.mesh.nc, "lf": coupling.size if coupling else 0, "lc": self.n_lc}
+    def blocks(self, level, own) -> Blocks:
+        """Its blocks of the layout's solid fields in the step ``level``, whose γ^f it makes."""
+        c = self.coupling(level.adapted, level.cfg.cutcell)
+        return Blocks({"us": self.n_us, "ps": 3 * self.mesh.nc, "lf": c.size if c else 0, "lc": self.n_lc}, made=c)
+
+    def share(self, level, own, blocks: Blocks) -> Share:
+        """Its share of the step (:meth:`terms`), Newton starting its ``us ps lc`` blocks
+        from the step's start."""
+        lay, st = level.layout, level.start
+        g = self.terms(lay, level.scheme, blocks.made, level.fluid_dirichlet)
+        start = []
+        for f, v in (("us", st.us), ("ps", st.ps), ("lc", st.lc)):
+            b = lay.block(f, self.index)
+            start.append((b, v[b.start - lay.offset[f]:b.stop - lay.offset[f]]))
+        roles = {"solid": g.solid, "inertia": g.inertia, "contact": g.contact, "chord": g.chord, "coupling": g.coupling}
+        return Share(g.terms, g.fixed, tuple(start), roles)
 
     def terms(self, layout, scheme, coupling: Coupling | None, fluid_dirichlet: np.ndarray) -> "LeafletTerms":
         """Its terms of one step, built with the step's ``scheme`` (the shifted xⁿ, u_s and

@@ -19,7 +19,7 @@ Every solver choice is a PETSc option under the solver's prefix (``-snes_*``, ``
     that Jacobian; otherwise a new Jacobian is assembled and factorised.  θ = 0
     refactorises every iteration (plain Newton).  A kept factorisation costs no
     Jacobian: the residual is then evaluated alone.
-``-newton_scale_<field>`` (one per field of :data:`~valvepetsc.layout.FIELDS`)
+``-newton_scale_<field>`` (one per field of the layout, :attr:`~valvepetsc.layout.Layout.fields`)
     Override a field's residual scale (below).
 ``-solver NAME`` (default ``lu``), ``-al_gamma`` γ (default 0)
     A named set of solver options (:data:`valvepetsc.petsc.SOLVERS`: ``al`` is the Krylov
@@ -54,7 +54,6 @@ from petsc4py import PETSc
 import numpy as np
 
 from valvepetsc import petsc as vp
-from valvepetsc.layout import FIELDS
 
 Reason = PETSc.SNES.ConvergedReason
 #: Newton has entered a cycle when each of the last p residual norms repeats the one p
@@ -111,7 +110,7 @@ class _FieldTest:
         self.comm = layout.comm
         self.scale, self.names = [], []
         field = np.empty(layout.size, dtype=np.int64)  # the field (of ``names``) of each dof
-        for f in FIELDS:
+        for f in layout.fields:
             s = layout.field_slice(f)
             if s.stop > s.start:
                 field[s] = len(self.names)

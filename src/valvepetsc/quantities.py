@@ -6,7 +6,7 @@ inflow, the probes, the element counts and the time split."""
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
@@ -32,17 +32,46 @@ BODY_COLUMNS = ("tip_x", "tip_y", "contact_active", "contact_force", "gap_min", 
 #: The columns of each probe ``name`` of ``[probes]``: the fluid's pressure and velocity there,
 #: and the leaflet it lies in (−1: none; then the others are nan).
 PROBE_COLUMNS = ("p_{}", "ux_{}", "uy_{}", "in_leaflet_{}")
-#: The columns of each leaflet–leaflet contact pair (suffixed ``_k`` for pair k ≥ 1).
-PAIR_COLUMNS = ("pair_active", "pair_force", "pair_gap_min", "pair_lambda_min")
 NO_MUSCLE = dict.fromkeys(("A_x", "stop_gap", "stop_force", "rod_force", "rod_error"), float("nan"))
 
 
-def columns(n_bodies: int, n_pairs: int = 0, probes: Sequence[str] = ()) -> tuple[str, ...]:
-    """The history's columns for ``n_bodies`` leaflets, ``n_pairs`` leaflet–leaflet
-    contacts and the ``probes``."""
-    return HISTORY + tuple(f"{k}_{i}" for i in range(1, n_bodies) for k in BODY_COLUMNS) \
-        + tuple(c if k == 0 else f"{c}_{k}" for k in range(n_pairs) for c in PAIR_COLUMNS) \
-        + tuple(c.format(n) for n in probes for c in PROBE_COLUMNS)
+def columns(items: Sequence) -> tuple[str, ...]:
+    """The history's columns: :data:`HISTORY` (the run's, the first leaflet's among them as
+    they always were), then the columns of every item (:class:`Valve`, the bodies of the
+    step's problem, :class:`Probes`: anything with ``columns()``) not already there, in
+    item order."""
+    out = list(HISTORY)
+    for it in items:
+        out += [c for c in it.columns() if c not in HISTORY]
+    return tuple(out)
+
+
+class Sample(NamedTuple):
+    """One step as solved, for its history row: the run's settings, the base mesh, the
+    step's mesh M* and system ``problem``, Newton's solution ``x``, the fluid's velocity and
+    pressure there, the solid at tⁿ ``xs_old`` and tⁿ⁺¹ ``xs``, and every body's own state at
+    tⁿ⁺¹ (``owns``, in the problem's body order)."""
+
+    cfg: Run
+    base: TriMesh
+    mesh: TriMesh
+    problem: object  # valvepetsc.problem.Problem
+    x: np.ndarray
+    u: np.ndarray
+    p: np.ndarray
+    xs_old: np.ndarray
+    xs: np.ndarray
+    owns: tuple
+
+    @classmethod
+    def of(cls, cfg: Run, base: TriMesh, mesh: TriMesh, problem, x: np.ndarray, xs_old: np.ndarray,
+           xs: np.ndarray, owns: Sequence[np.ndarray]) -> "Sample":
+        return cls(cfg, base, mesh, problem, x, problem.fluid.velocity(x), problem.fluid.pressure(x), xs_old, xs,
+                   tuple(owns))
+
+    def own(self, body) -> np.ndarray:
+        """The own state at tⁿ⁺¹ of ``body`` (one of the problem's bodies)."""
+        return self.owns[next(k for k, b in enumerate(self.problem.bodies) if b is body)]
 
 
 def sections_served(cfg: Run, n_bodies: int) -> list[int]:
@@ -61,17 +90,78 @@ def forward_direction(cfg: Run, bodies: Sequence[Body]) -> int:
 
 
 class Valve:
-    """What the valve metrics' per-step columns need beyond the step: per leaflet the walls
-    facing its attachment (:func:`opposite_walls`) and the leaflets it closes against (its
-    contact pairs); the forward direction."""
+    """The leaflets as one valve, for the history: their columns (:data:`BODY_COLUMNS`, per
+    leaflet) and what the valve metrics' per-step columns need beyond the step: per
+    leaflet the walls facing its attachment (:func:`opposite_walls`) and the leaflets it
+    closes against (its contact pairs); the forward direction.  One item for all the
+    leaflets, since a section's leakage is shared by the leaflets it serves."""
 
     def __init__(self, base: TriMesh, bodies: Sequence[Body], pairs: Sequence[tuple[int, int]], forward: int):
-        self.forward = forward
+        self.bodies, self.forward = tuple(bodies), forward
         self.walls = [opposite_walls(base, b) for b in bodies]
         self.partners: dict[int, set[int]] = {}
         for s, m in pairs:
             self.partners.setdefault(s, set()).add(m)
             self.partners.setdefault(m, set()).add(s)
+
+    def columns(self) -> tuple[str, ...]:
+        return tuple(k if i == 0 else f"{k}_{i}" for i in range(len(self.bodies)) for k in BODY_COLUMNS)
+
+    def row(self, sample: Sample) -> dict:
+        """Per leaflet (suffix ``_i`` for leaflet i ≥ 1) its tip, contact, force, section
+        flux and leakage (the section ``post.flux_x[i]`` downstream of it, or the last one,
+        shared: the leakage is the section's flux minus the flux swept by all the leaflets
+        it serves), muscle, geometric orifice, peak stress and wall shear."""
+        cfg, mesh, x, u, p, xs = sample.cfg, sample.mesh, sample.x, sample.u, sample.p, sample.xs
+        bodies, lay = self.bodies, sample.problem.layout
+        lo, hi = sample.base.points.min(axis=0), sample.base.points.max(axis=0)
+        outlines = [post.solid_outlines(xs[b.nodes], b.mesh.quads, samples=2)[0] for b in bodies]
+        centre = mesh.cell_coords()[:, :3].mean(axis=1)
+        sections = cfg.post.flux_x
+        serves = sections_served(cfg, len(bodies))
+        swept_by = [swept(b, b.velocity(lay, x), sample.xs_old[b.nodes]) for b in bodies]
+        q = {}
+        for i, b in enumerate(bodies):
+            roles = sample.problem.share(b).roles
+            contact, coupling, chord = roles["contact"], roles["coupling"], roles["chord"]
+            r = {"tip_x": float(xs[b.nodes][b.tip, 0]), "tip_y": float(xs[b.nodes][b.tip, 1])}
+            if contact is not None:
+                lam, delta, active = contact.state(x)
+                r.update(contact_active=int(active.sum()), contact_force=float(lam[active].sum()),
+                         gap_min=float(delta.min()) + cfg.contact.clearance)  # to the wall itself
+            else:
+                r.update(contact_active=0, contact_force=0.0, gap_min=float("nan"))
+            force = coupling.force(x[lay.block("lf", i)]) if coupling is not None else np.full(2, np.nan)
+            r["F_x"], r["F_y"] = float(force[0]), float(force[1])
+            near = np.linalg.norm(centre - xs[b.nodes][b.tip], axis=1) < 0.1 * (hi[1] - lo[1])
+            r["p_tip_min"] = float(p[near, 0].min()) if near.any() else float("nan")
+            r["q_section"] = post.flux_x(mesh, u, sections[serves[i]], lo[1], hi[1]) if sections else float("nan")
+            r["q_swept"] = swept_by[i]
+            r["leak"] = r["q_section"] - sum(w for w, k in zip(swept_by, serves) if k == serves[i])
+            r.update(chord.state(x) if chord is not None else NO_MUSCLE)
+            r["orifice"] = orifice(outlines[i], self.walls[i], [outlines[j] for j in sorted(self.partners.get(i, ()))])
+            r["stress_max"], (r["stress_x"], r["stress_y"]) = peak_stress(b.mesh, b.spec.material, xs[b.nodes],
+                                                                           x[lay.block("ps", i)])
+            r["wss_upstream"], r["wss_downstream"] = (wall_shear(mesh, u, p, coupling.vertices, cfg.fluid.eta,
+                                                                 self.forward)
+                                                      if coupling is not None and coupling.n_edges else (np.nan, np.nan))
+            q.update({k if i == 0 else f"{k}_{i}": v for k, v in r.items()})
+        return q
+
+
+class Probes:
+    """The ``[probes]`` of a run as a history item (:data:`PROBE_COLUMNS` per probe, by
+    :func:`probes`), each reported inside a leaflet where its outline holds it."""
+
+    def __init__(self, points: dict, bodies: Sequence[Body]):
+        self.points, self.bodies = points, tuple(bodies)
+
+    def columns(self) -> tuple[str, ...]:
+        return tuple(c.format(n) for n in self.points for c in PROBE_COLUMNS)
+
+    def row(self, sample: Sample) -> dict:
+        outlines = [post.solid_outlines(sample.xs_old[b.nodes], b.mesh.quads)[0] for b in self.bodies]
+        return probes(self.points, sample.mesh, sample.u, sample.p, outlines)
 
 
 def opposite_walls(base: TriMesh, body: Body) -> np.ndarray:
@@ -99,59 +189,16 @@ def _segment_distance(points: np.ndarray, seg: np.ndarray) -> np.ndarray:
     return np.linalg.norm(r - s[..., None] * d, axis=2)
 
 
-def step_row(cfg: Run, base: TriMesh, bodies: Sequence[Body], mesh: TriMesh, x: np.ndarray, sy,
-             xs_old: np.ndarray, xs: np.ndarray, valve: Valve) -> dict:
-    """The history row of one step solved on ``mesh`` (the system ``sy``, Newton's
-    solution ``x``, the solid at tⁿ ``xs_old`` and tⁿ⁺¹ ``xs``): per leaflet (suffix
-    ``_i`` for leaflet i ≥ 1) its tip, contact, force, section flux and leakage (the
-    section ``post.flux_x[i]`` downstream of it, or the last one, shared: the leakage is
-    the section's flux minus the flux swept by all the leaflets it serves), muscle,
-    geometric orifice, peak stress and wall shear; Δp, the inflow and the probes."""
-    u, p = sy.fluid.velocity(x), sy.fluid.pressure(x)
-    lo, hi = base.points.min(axis=0), base.points.max(axis=0)
-    outlines = [post.solid_outlines(xs[b.nodes], b.mesh.quads, samples=2)[0] for b in bodies]
-    q = {"q_in": post.flux_x(mesh, u, lo[0] + 1e-9 * (hi[0] - lo[0]), lo[1], hi[1]),
-         **probes(cfg.probes, mesh, u, p, [post.solid_outlines(xs_old[b.nodes], b.mesh.quads)[0] for b in bodies])}
-    pr = cfg.probes
+def step_row(sample: Sample, items: Sequence) -> dict:
+    """The history row of one step (``sample``): the inflow, every item's columns (the
+    valve's, each body's, the probes'; anything with ``row(sample)``) and Δp between the
+    probes ``upstream`` and ``downstream``."""
+    lo, hi = sample.base.points.min(axis=0), sample.base.points.max(axis=0)
+    q = {"q_in": post.flux_x(sample.mesh, sample.u, lo[0] + 1e-9 * (hi[0] - lo[0]), lo[1], hi[1])}
+    for it in items:
+        q.update(it.row(sample))
+    pr = sample.cfg.probes
     q["dp"] = q["p_upstream"] - q["p_downstream"] if "upstream" in pr and "downstream" in pr else float("nan")
-    centre = mesh.cell_coords()[:, :3].mean(axis=1)
-    sections = cfg.post.flux_x
-    chords = {ch.body: ch for ch in sy.chords}
-    # leaflet i's section: its own, else the last one (several leaflets across one section,
-    # a bileaflet valve), whose leakage subtracts the swept flux of every leaflet it serves
-    serves = sections_served(cfg, len(bodies))
-    swept_by = [swept(b, b.velocity(sy.layout, x), xs_old[b.nodes]) for b in bodies]
-    for i, b in enumerate(bodies):
-        r = {"tip_x": float(xs[b.nodes][b.tip, 0]), "tip_y": float(xs[b.nodes][b.tip, 1])}
-        if sy.contacts:
-            lam, delta, active = sy.contacts[i].state(x)
-            r.update(contact_active=int(active.sum()), contact_force=float(lam[active].sum()),
-                     gap_min=float(delta.min()) + cfg.contact.clearance)  # to the wall itself
-        else:
-            r.update(contact_active=0, contact_force=0.0, gap_min=float("nan"))
-        force = sy.couplings[i].force(x[sy.layout.block("lf", i)]) if sy.couplings \
-            else np.full(2, np.nan)
-        r["F_x"], r["F_y"] = float(force[0]), float(force[1])
-        near = np.linalg.norm(centre - xs[b.nodes][b.tip], axis=1) < 0.1 * (hi[1] - lo[1])
-        r["p_tip_min"] = float(p[near, 0].min()) if near.any() else float("nan")
-        r["q_section"] = post.flux_x(mesh, u, sections[serves[i]], lo[1], hi[1]) if sections else float("nan")
-        r["q_swept"] = swept_by[i]
-        r["leak"] = r["q_section"] - sum(w for w, k in zip(swept_by, serves) if k == serves[i])
-        r.update(chords[i].state(x) if i in chords else NO_MUSCLE)
-        r["orifice"] = orifice(outlines[i], valve.walls[i], [outlines[j] for j in sorted(valve.partners.get(i, ()))])
-        r["stress_max"], (r["stress_x"], r["stress_y"]) = peak_stress(b.mesh, b.spec.material, xs[b.nodes],
-                                                                       x[sy.layout.block("ps", i)])
-        r["wss_upstream"], r["wss_downstream"] = (wall_shear(mesh, u, p, sy.couplings[i].vertices, cfg.fluid.eta,
-                                                             valve.forward)
-                                                  if sy.couplings and sy.couplings[i].n_edges else (np.nan, np.nan))
-        q.update({k if i == 0 else f"{k}_{i}": v for k, v in r.items()})
-    for k, pt in enumerate(sy.pairs):  # leaflet–leaflet contacts: active slave nodes, λ, gap
-        lam, delta, active = pt.state(x)
-        seen = np.isfinite(delta)
-        r = {"pair_active": int(active.sum()), "pair_force": float(lam[active].sum()),
-             "pair_gap_min": float(delta[seen].min()) if seen.any() else float("nan"),
-             "pair_lambda_min": float(lam[active].min()) if active.any() else float("nan")}
-        q.update({c if k == 0 else f"{c}_{k}": v for c, v in r.items()})
     return q
 
 

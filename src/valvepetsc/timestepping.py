@@ -2,9 +2,10 @@
 
 Per step: (1) on the adapted mesh M* = base cut along every leaflet's γ^s(xⁿ) with the
 mapped velocity and grid velocity, the system of the step (:mod:`valvepetsc.problem`, built
-from the bodies: leaflets, their contacts, compliant walls), (2) solve: Newton for all its
-fields, (3) accept: xⁿ⁺¹ = x̃ + Δt u_s, the walls' ηⁿ⁺¹, the base mesh moved by them
-(:mod:`valvepetsc.motion`), (4) adapt: cut the (moved) base mesh along γ^s(xⁿ⁺¹) → M**,
+from the bodies: leaflets, their contacts, compliant walls, any other
+:class:`valvepetsc.problem.Body`), (2) solve: Newton for all its fields, (3) accept: xⁿ⁺¹ =
+x̃ + Δt u_s, every body's own state (the walls' ηⁿ⁺¹), the base mesh moved by the bodies
+that move it (:mod:`valvepetsc.motion`), (4) adapt: cut the (moved) base mesh along γ^s(xⁿ⁺¹) → M**,
 (5) map: u to M** (§4.6; the next step's M*), (6) record: the history row; each a PETSc log
 event.  A failed attempt is retried by :mod:`valvepetsc.retry`'s policy (the fallback line
 search, then from the last values instead of the extrapolated ones, then Δt/2 up to
@@ -22,7 +23,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from time import perf_counter
 from types import MappingProxyType
-from typing import Callable, NamedTuple
+from typing import Callable, NamedTuple, Sequence
 
 from mpi4py import MPI
 from petsc4py import PETSc
@@ -33,7 +34,7 @@ import numpy as np
 from valvepetsc import checkpoint, io, metrics, newton, post, problem, quantities, retry, stepsize
 from valvepetsc.ale import ale_map, carried
 from valvepetsc.config import ConfigError, Run
-from valvepetsc.contact_pair import ccw_chain
+from valvepetsc.contact_pair import ContactPair, ccw_chain
 from valvepetsc.cutcell.adapt import AdaptedMesh, adapt
 from valvepetsc.cutcell.curve import Curve, CutCellError
 from valvepetsc.cutcell.locate import Locator
@@ -45,11 +46,11 @@ from valvepetsc.mesh import MeshError, TriMesh
 from valvepetsc.motion import MeshFolded, MeshMotion, area, volume_balance
 from valvepetsc.numbering import cell_ranks
 from valvepetsc.petsc import EVENTS
-from valvepetsc.problem import Problem, Start
+from valvepetsc.problem import Problem, Start, split
 from valvepetsc.retry import FALLBACK, MAX_HALVINGS
 from valvepetsc.solid import cauchy_stress
 from valvepetsc.solid import residual_scales as solid_scales
-from valvepetsc.walls import RigidWall, WallState, walls_of
+from valvepetsc.walls import RigidWall, walls_of
 
 #: PETSc options prefix of the FSI solves (``-fsi_snes_monitor``); the run file's
 #: ``[petsc]`` table is given without it.
@@ -92,12 +93,11 @@ class State:
     xs_old: np.ndarray | None = None  # xⁿ⁻¹
     a_old: np.ndarray | None = None  # each muscle's A at tⁿ⁻¹
     dt_old: float | None = None  # tⁿ − tⁿ⁻¹
-    # the compliant walls, one block each: normal displacement η and velocity v at tⁿ, tⁿ⁻¹
-    eta: np.ndarray | None = None
-    v: np.ndarray | None = None
-    eta_old: np.ndarray | None = None
-    v_old: np.ndarray | None = None
-    # with compliant walls: the scheme's time integral of the inflow less the outflow (the
+    # every body's own state (a compliant wall's η and v; :meth:`valvepetsc.problem.Body.rest`),
+    # one after the other in body order, at tⁿ and tⁿ⁻¹
+    own: np.ndarray | None = None
+    own_old: np.ndarray | None = None
+    # with a moving mesh: the scheme's time integral of the inflow less the outflow (the
     # channel's volume change, if the scheme keeps the geometric conservation law), at tⁿ, tⁿ⁻¹
     inflow: float = 0.0
     inflow_old: float | None = None
@@ -116,21 +116,9 @@ class Control:
 
 
 RATES = ("dus", "dlc", "du")
-PREVIOUS = ("xs_old", "a_old", "eta_old", "v_old")
-WALLS = ("eta", "v")
+PREVIOUS = ("xs_old", "a_old", "own_old")
 #: the arrays of a State a checkpoint stores (the first six always there)
-CHECKPOINTED = ("xs", "us", "ps", "lc", "u", "u_grid", *RATES, *PREVIOUS, *WALLS)
-
-
-class Pair(NamedTuple):
-    """A leaflet–leaflet contact: slave and master leaflets, their γ^c chains and where the
-    slave's multipliers start in its ``lc`` block."""
-
-    slave: int
-    master: int
-    slave_chain: np.ndarray
-    master_chain: np.ndarray
-    first: int
+CHECKPOINTED = ("xs", "us", "ps", "lc", "u", "u_grid", *RATES, *PREVIOUS, "own")
 
 
 class FSISimulation:
@@ -145,12 +133,14 @@ class FSISimulation:
     run from another run's state.  Compliant walls (``[[wall]]``, :mod:`valvepetsc.walls`)
     are bodies of the step's problem too; the base mesh then follows them
     (:mod:`valvepetsc.motion`) and every step is cut from the base moved to its start.
-    Collective.
+    ``bodies`` adds bodies of other kinds (:class:`valvepetsc.problem.Body`) after the run
+    file's: the runner asks them only what that protocol says.  Collective.
     """
 
     prefix = PREFIX
 
-    def __init__(self, run: Run, comm: MPI.Comm = MPI.COMM_WORLD, verbose: bool = True, resume: bool = False):
+    def __init__(self, run: Run, comm: MPI.Comm = MPI.COMM_WORLD, verbose: bool = True, resume: bool = False,
+                 bodies: Sequence = ()):
         self.cfg, self.comm, self.verbose, self.resume = run, comm, verbose, resume
         self.base = load_mesh(run, comm)
         try:
@@ -160,13 +150,18 @@ class FSISimulation:
                 self.base.tag(bc.boundary)
         except MeshError as e:
             raise ConfigError(f"{run.path}: {e}") from None
-        self.walls = walls_of(run, self.base)
         self.bodies, self.pairs = self._contact_pairs(self._place(run.leaflets), run.contact.pairs)
+        others = (*walls_of(run, self.base), *bodies)
+        self.parts = (*self.bodies, *self.pairs, *others)  # the bodies of the step's problem
+        self.sizes = [len(b.rest()) for b in self.parts]  # of their own states
+        for b in self.parts:
+            b.check(run, self.base, self.bodies)
         self.forward = quantities.forward_direction(run, self.bodies)
         self.valve = quantities.Valve(self.base, self.bodies, [p[:2] for p in run.contact.pairs], self.forward)
-        self._check_walls()
-        self.motion = MeshMotion(self.base, np.concatenate([w.nodes for w in self.walls]),
-                                 run.motion.stiffening) if self.walls else None
+        self.items = (self.valve, *self.pairs, quantities.Probes(run.probes, self.bodies), *others)  # the history's
+        self.movers = [b for b in self.parts if len(b.moving)]
+        self.motion = MeshMotion(self.base, np.concatenate([b.moving for b in self.movers]),
+                                 run.motion.stiffening) if self.movers else None
         self.smoothing = SmoothingOptions(layers=run.cutcell.smoothing_layers)
         self.boundary = Boundary(self.base)
         self._check_post()
@@ -179,7 +174,8 @@ class FSISimulation:
         self.scales = {**residual_scales(self.base, run.fluid.rho, run.fluid.eta, U),
                        **{k: max(sc[k] for sc in solid) for k in solid[0]},
                        "lf": U * max(float(np.linalg.norm(np.ptp(b.mesh.X, axis=0))) for b in self.bodies)}
-        self.scales.update(uw=self.scales["uf"], lw=self.scales["pf"])  # the walls' rows: forces; the ties: fluxes
+        for b in self.parts:
+            self.scales.update(b.scales(self.scales))
         self.reuse = newton.Reuse()  # while the cut keeps its topology, so does the pattern
         self.retries = 0  # steps retried with the FALLBACK line search
         self.restarts = 0  # steps retried from the last values instead of extrapolated ones
@@ -200,11 +196,10 @@ class FSISimulation:
             self.state = self._read_checkpoint(self.out / "checkpoint.h5" if resume else run.checkpoint.restart)
         else:
             B = self.bodies
-            rest = np.zeros(sum(w.n for w in self.walls)) if self.walls else None
             self.state = State(0, 0.0, np.concatenate([b.mesh.X for b in B]), np.zeros(sum(b.n_us for b in B)),
                                np.zeros(sum(3 * b.mesh.nc for b in B)), np.zeros(sum(b.n_lc for b in B)),
                                None, None, np.array([b.spec.muscle.A[0] if b.spec.muscle else np.nan for b in B]),
-                               eta=rest, v=rest)
+                               own=np.concatenate([np.zeros(0), *(b.rest() for b in self.parts)]))
         self.adapted = self._adapt(self.state.xs, self._moved(self.state), initial=self.state.step == 0)
         if self.state.u is None:
             self.state.u = np.zeros((self.adapted.mesh.n_p2plus, 2))
@@ -217,15 +212,15 @@ class FSISimulation:
                               f"not before t_end: nothing to run")
         self.last: Solved | None = None  # the last step solved, for the output
 
-    @staticmethod
-    def _contact_pairs(bodies, pairs) -> tuple[tuple[Body, ...], tuple[Pair, ...]]:
+    def _contact_pairs(self, bodies, pairs) -> tuple[tuple[Body, ...], tuple[ContactPair, ...]]:
         """The leaflet–leaflet contacts: each slave's γ^c chain against its master's, the
         slave's multipliers after its wall contact's in its ``lc`` block."""
-        bodies, out = list(bodies), []
+        bodies, out, cfg = list(bodies), [], self.cfg.contact
         for s, m, parts in pairs:
             bs, bm = bodies[s], bodies[m]
             sc, mc = ccw_chain(bs.mesh, parts or bs.spec.contact_parts), ccw_chain(bm.mesh, bm.spec.contact_parts)
-            out.append(Pair(s, m, sc, mc, len(bs.contact_nodes) + bs.pair_lc))
+            out.append(ContactPair(s, m, sc, mc, len(bs.contact_nodes) + bs.pair_lc, (bs.nodes, bm.nodes),
+                                   cfg.scaling or bs.spec.material.scale, cfg.gap, len(out)))
             bodies[s] = replace(bs, pair_lc=bs.pair_lc + len(sc))
         return tuple(bodies), tuple(out)
 
@@ -261,26 +256,6 @@ class FSISimulation:
         if len(cfg.post.flux_x) > len(self.bodies):
             raise ConfigError(f"{cfg.path}: post.flux_x: {len(cfg.post.flux_x)} sections for {len(self.bodies)} "
                               "leaflet(s); section i serves leaflet i (the last one, the rest)")
-    def _check_walls(self) -> None:
-        """Refuse what compliant walls cannot do yet: be the contact wall, carry a leaflet's
-        attachment, or cross a flux section (its ends are the rigid channel's)."""
-        cfg = self.cfg
-        for i, w in enumerate(self.walls):
-            where = f"{cfg.path}: wall[{i}] ('{w.spec.part}')"
-            if w.spec.part == cfg.contact.wall:
-                raise ConfigError(f"{where}: a compliant contact wall is not available; make the contact wall rigid")
-            for b in self.bodies:
-                X = b.mesh.X[b.mesh.boundary_nodes(b.spec.clamp)]
-                d = np.min(np.linalg.norm(X[:, None] - w.points[None], axis=-1), axis=1)
-                if np.any(d <= 1e-9 * np.ptp(self.base.points, axis=0).max()):
-                    raise ConfigError(f"{where}: a leaflet is attached to it; attach leaflets to rigid walls "
-                                      "(cut the wall with [mesh] params wall_cuts)")
-            lo, hi = w.points[:, 0].min(), w.points[:, 0].max()
-            for x in cfg.post.flux_x:
-                if lo < x < hi:
-                    raise ConfigError(f"{where}: post.flux_x = {x:.6g} m crosses it; put flux sections where the "
-                                      "walls are rigid")
-
     # -- steps of the algorithm -----------------------------------------------------------
     def _adapt(self, xs: np.ndarray, base: TriMesh, initial: bool = False) -> AdaptedMesh:
         """Cut the base mesh ``base`` (moved by the walls) along every leaflet's γ^s(xs)
@@ -309,12 +284,11 @@ class FSISimulation:
         """The system of one step on M* (:func:`valvepetsc.problem.build`), Newton started
         from the last values, extrapolated with their rates unless ``predict`` is false (a
         retried step)."""
-        sc = problem.scheme(st, dt, self.cfg.time.scheme == "bdf2", self.walls)
+        sc = problem.scheme(st, dt, self.cfg.time.scheme == "bdf2", self.sizes)
         start = Start(_extrapolate(st.u, st.du if predict else None, dt),
                       _extrapolate(st.us, st.dus if predict else None, dt), st.ps,
-                      _extrapolate(st.lc, st.dlc if predict else None, dt), st.v if self.walls else np.zeros(0))
-        return problem.build(self.cfg, am, self.bodies, self.pairs, self.walls, sc, st.u_grid, t, start, self.comm,
-                             self.ranks, [w.nodes_in(am) for w in self.walls])
+                      _extrapolate(st.lc, st.dlc if predict else None, dt), split(st.own, self.sizes))
+        return problem.build(self.cfg, am, self.parts, sc, st.u_grid, t, start, self.comm, self.ranks)
 
     def _step(self, dt: float, predict: bool, options) -> "Solved":
         """One attempt at the step of size ``dt`` from the current state (DESIGN "One time
@@ -341,7 +315,7 @@ class FSISimulation:
         with _event("map"):
             new = self._map(sy, res.x, new, adapted, dt)
         times = {"t_adapt": t3 - t2, "t_map": perf_counter() - t3, "t_assemble": res.timings["assemble"]}
-        if self.walls:
+        if self.motion:
             times["t_motion"] = t2 - t1
         return Solved(sy, am.mesh, res.x, new.xs, res, new, adapted, t0, lu, times)
 
@@ -366,37 +340,33 @@ class FSISimulation:
             a[ch.body] = ch.positions(x)[1]
         self._check_inside(xs, t)
         lc = x[layout.field_slice("lc")].copy()
-        new = State(st.step + 1, t, xs, us, x[layout.field_slice("ps")].copy(), lc, None, None, a,
-                    (us - st.us) / dt, (lc - st.lc) / dt, None, st.xs, st.a, dt)
-        if not self.walls:
-            return new
         sc = sy.scheme
-        walls = [w.advance(layout, x, ws) for w, ws in zip(self.walls, sc.walls)]
-        walled = {w.spec.part for w in self.walls}
+        own = np.concatenate([np.zeros(0), *(b.advance(layout, x, sc.dt, o) for b, o in zip(sy.bodies, sy.owns))])
+        new = State(st.step + 1, t, xs, us, x[layout.field_slice("ps")].copy(), lc, None, None, a,
+                    (us - st.us) / dt, (lc - st.lc) / dt, None, st.xs, st.a, dt, own=own, own_old=st.own)
+        if not self.motion:
+            return new
+        moving = {b.part for b in self.movers}
         mesh, u = sy.fluid.mesh, sy.fluid.velocity(x)
-        q = -sum(post.boundary_flux(mesh, u, part) for part in mesh.tag_names if part not in walled)
+        q = -sum(post.boundary_flux(mesh, u, part) for part in mesh.tag_names if part not in moving)
         before = st.inflow if sc.w is None else problem.shifted(st.inflow, st.inflow_old, sc.w)
-        return replace(new, eta=np.concatenate([w.eta for w in walls]), v=np.concatenate([w.v for w in walls]),
-                       eta_old=st.eta, v_old=st.v, inflow=before + sc.dt * q, inflow_old=st.inflow)
+        return replace(new, inflow=before + sc.dt * q, inflow_old=st.inflow)
 
     def _moved(self, st: State) -> TriMesh:
-        """The base mesh moved by the walls of the state ``st`` (:mod:`valvepetsc.motion`; the
-        base itself without walls); :class:`~valvepetsc.motion.MeshFolded` if a cell turns
-        over."""
-        if not self.walls:
+        """The base mesh moved by the bodies that move it, in the state ``st``
+        (:mod:`valvepetsc.motion`; the base itself if none does);
+        :class:`~valvepetsc.motion.MeshFolded` if a cell turns over."""
+        if not self.motion:
             return self.base
-        return self.motion.moved(np.concatenate([w.displacement(ws) for w, ws in zip(self.walls, self._wall_states(st))]))
-
-    def _wall_states(self, st: State) -> list[WallState]:
-        """Each compliant wall's η and v in the state ``st``."""
-        cut = np.cumsum([0, *(w.n for w in self.walls)])
-        return [WallState(st.eta[i:j], st.v[i:j]) for i, j in zip(cut, cut[1:])]
+        own = split(st.own, self.sizes)
+        return self.motion.moved(np.concatenate([b.displacement(o) for b, o in zip(self.parts, own)
+                                                 if len(b.moving)]))
 
     def _map(self, sy: Problem, x: np.ndarray, new: State, adapted: AdaptedMesh, dt: float) -> State:
         """The accepted state ``new`` with the fluid velocity uⁿ⁺¹ and its rate moved from M*
         to the new adapted mesh M** (§4.6), and the grid velocity there."""
         u = sy.fluid.velocity(x)
-        moved = carried(self.adapted, adapted.base) if self.walls else None
+        moved = carried(self.adapted, adapted.base) if self.motion else None
         mapped, u_grid = ale_map(self.adapted, np.hstack([u, (u - self.state.u) / dt]), dt, adapted,
                                  gamma_velocity=u, carried=moved)
         return replace(new, u=np.ascontiguousarray(mapped[:, :2]), u_grid=u_grid,
@@ -406,15 +376,14 @@ class FSISimulation:
         """The history row of an accepted step (:func:`valvepetsc.quantities.step_row`, the
         counts and the time split)."""
         sy, x, st = solved.step, solved.x, solved.state
-        q = quantities.step_row(self.cfg, self.base, self.bodies, solved.mesh, x, sy, self.state.xs, st.xs,
-                                self.valve)
+        sample = quantities.Sample.of(self.cfg, self.base, solved.mesh, sy, x, self.state.xs, st.xs,
+                                      split(st.own, self.sizes))
+        q = quantities.step_row(sample, self.items)
         lu = {k: _event_time(v) - solved.lu[k] for k, v in LU_EVENTS.items()}
         q.update(step=st.step, t=st.t, dt=st.dt_old, triangles=solved.mesh.nt,
                  coupling_edges=sum(c.n_edges for c in sy.couplings), newton_its=solved.newton.its,
                  **solved.times, **lu)
-        for w, ws in zip(self.walls, self._wall_states(st)):
-            q.update(w.row(ws))
-        if self.walls:
+        if self.motion:
             q.update(volume=area(solved.adapted.base), inflow_volume=st.inflow)
         q["t_step"] = perf_counter() - solved.t0
         return q
@@ -551,8 +520,8 @@ class FSISimulation:
             raise ConfigError(f"{where}: checkpoint {path} lacks '{e.args[0]}'") from None
         if st.xs.shape != (sum(b.mesh.nn for b in self.bodies), 2) or len(st.a) != len(self.bodies):
             raise ConfigError(f"{where}: checkpoint {path} is for another solid mesh")
-        if (0 if st.eta is None else len(st.eta)) != sum(w.n for w in self.walls):
-            raise ConfigError(f"{where}: checkpoint {path} is for other compliant walls")
+        if (0 if st.own is None else len(st.own)) != sum(self.sizes):
+            raise ConfigError(f"{where}: checkpoint {path} is for other bodies (compliant walls)")
         if self.resume:
             self.history = [r for r in history if r["step"] <= st.step]
             self.retries, self.restarts = int(attrs.get("retries", 0)), int(attrs.get("restarts", 0))
@@ -612,7 +581,7 @@ class FSISimulation:
                                          None if self.controller else dt0, self.cfg, len(self.bodies), self.forward),
                     "line_search_retries": self.retries, "restarts": self.restarts,
                     **({"rejected": self.rejected, "halvings": self.halvings} if self.controller else {})}
-            if self.walls:  # the geometric conservation law: the volume change is the net inflow's integral
+            if self.motion:  # the geometric conservation law: the volume change is the net inflow's integral
                 summ["volume_balance"] = volume_balance(self.history, area(self.base))
             if self.comm.rank == 0:
                 io.write_json(self.out / "summary.json", summ)
@@ -723,9 +692,8 @@ class FSISimulation:
         """The history and XDMF series of this run (a resumed run's as they were at its
         checkpoint, continued); prints the run's first line."""
         cfg, rank, st = self.cfg, self.comm.rank, self.state
-        columns = quantities.columns(len(self.bodies), len(self.pairs), list(cfg.probes)) + tuple(
-            c for w in self.walls for c in w.columns())
-        if self.walls:
+        columns = quantities.columns(self.items)
+        if self.motion:
             columns += ("volume", "inflow_volume", "t_motion")
         if self.controller:
             columns += ("err",)

@@ -15,6 +15,8 @@ the fluid's traction f = (σ n)·n on it, its two ends fixed (η = 0).  Its unkn
 normal velocity v = η_t at the wall's P2 nodes (vertices and midside nodes, the fluid's own
 boundary nodes), a block of the layout's ``uw`` field; η at t^{n+1} is η̃ + Δt v (the
 step's :class:`Scheme`: backward Euler or BDF2 as backward Euler from shifted values).
+It is a body of the step's problem (:class:`valvepetsc.problem.Body`): its blocks ``uw``
+and ``lw``, its terms, its own state (η, v), the mesh motion it drives and its columns.
 
 Two terms, in the monolithic Newton with the fluid:
 
@@ -47,6 +49,7 @@ from valvepetsc.contact import HalfPlane, Polyline
 from valvepetsc.cutcell.curve import CutCellError
 from valvepetsc.fem import line, quadrature
 from valvepetsc.mesh import MeshError, TriMesh
+from valvepetsc.problem import Blocks, Body, Own, Share
 
 N_QUAD = 3  # Gauss points per wall edge: exact for ψ_a ψ_b on a straight edge
 
@@ -116,7 +119,8 @@ def _straight(mesh: TriMesh, part: str) -> HalfPlane | None:
 
 
 class WallState(NamedTuple):
-    """A wall at one time level: normal displacement ``eta`` and velocity ``v`` (m,)."""
+    """A wall at one time level: normal displacement ``eta`` and velocity ``v`` (m,); as the
+    body's own state, the flat array (η, v) (:meth:`CompliantWall.state`)."""
 
     eta: np.ndarray
     v: np.ndarray
@@ -155,7 +159,7 @@ def _chain(mesh: TriMesh, part: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 @dataclass(frozen=True, eq=False)
-class CompliantWall:
+class CompliantWall(Body):
     """One compliant wall of a run (module docstring), body ``index``: its blocks of the
     layout's ``uw`` and ``lw`` fields, its terms, its output columns.
 
@@ -240,9 +244,59 @@ class CompliantWall:
         out[0::2], out[1::2] = verts, mesh.nv + pos
         return out
 
-    def rest(self) -> WallState:
-        """The wall at rest (η = 0, v = 0)."""
-        return WallState(np.zeros(self.n), np.zeros(self.n))
+    @property
+    def moving(self) -> np.ndarray:
+        """The base mesh's nodes it moves: its own."""
+        return self.nodes
+
+    @property
+    def part(self) -> str:
+        return self.spec.part
+
+    def rest(self) -> np.ndarray:
+        """The wall at rest (η = 0, v = 0), as its own state (η, v)."""
+        return np.zeros(2 * self.n)
+
+    def state(self, own: np.ndarray) -> WallState:
+        """Its own state ``own`` as η and v."""
+        return WallState(own[:self.n], own[self.n:])
+
+    def scheme(self, dt: float, shifted: np.ndarray) -> Scheme:
+        """The step's :class:`Scheme` from Δt_eff and the shifted own state."""
+        return Scheme(dt, *self.state(shifted))
+
+    def check(self, cfg, base: TriMesh, leaflets) -> None:
+        """Refuse what a compliant wall cannot do yet: be the contact wall, carry a leaflet's
+        attachment, or cross a flux section (its ends are the rigid channel's)."""
+        where = f"{cfg.path}: wall[{self.index}] ('{self.spec.part}')"
+        if self.spec.part == cfg.contact.wall:
+            raise ConfigError(f"{where}: a compliant contact wall is not available; make the contact wall rigid")
+        for b in leaflets:
+            X = b.mesh.X[b.mesh.boundary_nodes(b.spec.clamp)]
+            d = np.min(np.linalg.norm(X[:, None] - self.points[None], axis=-1), axis=1)
+            if np.any(d <= 1e-9 * np.ptp(base.points, axis=0).max()):
+                raise ConfigError(f"{where}: a leaflet is attached to it; attach leaflets to rigid walls "
+                                  "(cut the wall with [mesh] params wall_cuts)")
+        lo, hi = self.points[:, 0].min(), self.points[:, 0].max()
+        for x in cfg.post.flux_x:
+            if lo < x < hi:
+                raise ConfigError(f"{where}: post.flux_x = {x:.6g} m crosses it; put flux sections where the "
+                                  "walls are rigid")
+
+    def scales(self, scales) -> dict[str, float]:
+        """Its rows' residual scales: the wall's are forces (the fluid's), the ties fluxes."""
+        return {"uw": scales["uf"], "lw": scales["pf"]}
+
+    def blocks(self, level, own: Own) -> Blocks:
+        """Its ``uw`` (v per node) and ``lw`` (λ, two per node) blocks."""
+        return Blocks({"uw": self.n, "lw": 2 * self.n}, {"uw": 1, "lw": 2})
+
+    def share(self, level, own: Own, blocks: Blocks) -> Share:
+        """Its terms on the step's adapted mesh, Newton starting v from its last value."""
+        terms, fixed = self.terms(level.layout, self.scheme(level.scheme.dt, own.shifted), level.fluid_dirichlet,
+                                  self.nodes_in(level.adapted))
+        return Share(tuple(terms), fixed, ((level.layout.block("uw", self.index), own.now[self.n:]),),
+                     {"wall": terms[0]})
 
     def terms(self, layout, scheme: Scheme, fluid_dirichlet: np.ndarray,
               nodes: np.ndarray | None = None) -> tuple[list, np.ndarray]:
@@ -257,14 +311,14 @@ class CompliantWall:
                  WallCoupling(np.column_stack([u, v, lam]), self.length, self.normal)]
         return terms, np.concatenate([v[self.ends], off])
 
-    def advance(self, layout, x: np.ndarray, scheme: Scheme) -> WallState:
+    def advance(self, layout, x: np.ndarray, dt: float, own: Own) -> np.ndarray:
         """The wall at tⁿ⁺¹ from Newton's solution ``x``: v, and η = η̃ + Δt v."""
         v = x[layout.block("uw", self.index)].copy()
-        return WallState(scheme.eta + scheme.dt * v, v)
+        return np.concatenate([own.shifted[:self.n] + dt * v, v])
 
-    def displacement(self, state: WallState) -> np.ndarray:
+    def displacement(self, own: np.ndarray) -> np.ndarray:
         """(m, 2) displacement η n of the wall's nodes."""
-        return state.eta[:, None] * self.normal
+        return own[:self.n, None] * self.normal
 
     # -- output --------------------------------------------------------------------------
     def columns(self) -> tuple[str, ...]:
@@ -272,13 +326,18 @@ class CompliantWall:
         p = self.spec.part
         return (f"eta_min_{p}", f"eta_max_{p}", *(f"eta_{p}_{i + 1}" for i in range(len(self.stations))))
 
-    def row(self, state: WallState) -> dict[str, float]:
-        """The values of :meth:`columns` at ``state``."""
-        vals = [float(state.eta.min()), float(state.eta.max())]
+    def values(self, own: np.ndarray) -> dict[str, float]:
+        """The values of :meth:`columns` in its own state ``own``."""
+        eta = own[:self.n]
+        vals = [float(eta.min()), float(eta.max())]
         for e, s in self.stations:
             N, _ = line.tabulate(np.array([s]))
-            vals.append(float(N[0, [0, 2, 1]] @ state.eta[self.elements[e]]))
+            vals.append(float(N[0, [0, 2, 1]] @ eta[self.elements[e]]))
         return dict(zip(self.columns(), vals))
+
+    def row(self, sample) -> dict[str, float]:
+        """Its columns at the step's end (``sample``, :class:`valvepetsc.quantities.Sample`)."""
+        return self.values(sample.own(self))
 
 
 def _station(X: np.ndarray, el: np.ndarray, p: np.ndarray) -> tuple[int, float]:

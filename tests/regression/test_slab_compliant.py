@@ -16,7 +16,9 @@ from mpi4py import MPI
 from valvepetsc import config, motion
 from valvepetsc.mesh import read_msh
 from valvepetsc.motion import MeshFolded
+from valvepetsc.problem import split
 from valvepetsc.timestepping import FSISimulation, WallsFolded
+from valvepetsc.walls import CompliantWall
 
 H_F, U_MAX = 0.02, 0.2  # 5.1's channel height and inflow amplitude: the scales of positions, velocities
 
@@ -86,9 +88,16 @@ def test_stiffer_walls_approach_the_rigid_wall(tmp):
 
 
 def _state(sim) -> dict:
+    """The state's arrays, the walls' own states (η, v) as η and v at tⁿ and tⁿ⁻¹."""
     s = sim.state
-    return {k: np.asarray(getattr(s, k), dtype=np.float64).ravel()
-            for k in ("xs", "us", "ps", "lc", "u", "u_grid", "eta", "v", "eta_old", "v_old", "inflow")}
+    out = {k: np.asarray(getattr(s, k), dtype=np.float64).ravel() for k in ("xs", "us", "ps", "lc", "u", "u_grid",
+                                                                          "inflow")}
+    walls = [(b, k) for k, b in enumerate(sim.parts) if isinstance(b, CompliantWall)]
+    for name, own in (("", s.own), ("_old", s.own_old)):
+        pieces = split(own, sim.sizes)
+        for key, i in (("eta", 0), ("v", 1)):
+            out[key + name] = np.concatenate([b.state(pieces[k])[i] for b, k in walls])
+    return out
 
 
 def test_restart_is_bit_identical(tmp):
@@ -148,4 +157,4 @@ def test_a_fold_is_retried_smaller_then_stops_with_a_checkpoint(tmp, monkeypatch
         FSISimulation(run, MPI.COMM_SELF, verbose=False).run()
     assert len(tries) == 4
     with h5py.File(run.output / "checkpoint.h5") as f:
-        assert f.attrs["step"] == 0 and "eta" in f
+        assert f.attrs["step"] == 0 and "own" in f

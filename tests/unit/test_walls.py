@@ -112,7 +112,7 @@ def test_wall_terms_are_the_string_and_the_tie():
     m = rectangle(6, 2, 0.0, 0.06, 0.0, 0.005)
     spec = config.Wall("top", 1e5, 0.3, 1e-3, 1e3, tension=1.0, damping=1e-3)
     w = CompliantWall.on(m, spec, 0, 0.005)
-    lay = Layout({**fluid_sizes(m), "uw": w.n, "lw": 2 * w.n}, MPI.COMM_SELF)
+    lay = Layout({**fluid_sizes(m), "uw": w.n, "lw": 2 * w.n}, MPI.COMM_SELF, widths={"uw": 1, "lw": 2})
     rng = np.random.default_rng(0)
     sc = Scheme(1e-4, rng.normal(size=w.n), rng.normal(size=w.n))
     (wt, cp), fixed = w.terms(lay, sc, np.zeros(0, np.int64))
