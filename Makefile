@@ -20,7 +20,7 @@ PETSC_OPTIONS_ARG ?=
 # RUN_FLAGS=--resume continues a stopped FSI run instead (docs/reliability.md)
 RUN_FLAGS ?= --overwrite
 
-.PHONY: help install run test test-serial test-mpi bench dfg-2d1 dfg-2d1-study dfg-2d2 slab-figures mitral
+.PHONY: help install run test test-serial test-mpi bench dfg-2d1 dfg-2d1-study dfg-2d2 dfg-2d2-tol slab-figures mitral
 help:                       ## list the targets
 	@grep -E '^[a-z0-9-]+:.*##' $(MAKEFILE_LIST) | sed 's/:.*##/\t/'
 
@@ -83,6 +83,9 @@ dfg-2d1-study: install      ## DFG 2D-1 errors on five mesh levels, three nearby
 
 dfg-2d2: install            ## DFG 2D-2 (Re = 100, periodic): Strouhal, max drag/lift
 	$(PY) -m valvepetsc run $(RUN_FLAGS) runs/dfg_2d2.toml $(ARGS)
+
+dfg-2d2-tol: install        ## DFG 2D-2 with error-controlled steps (runs/dfg_2d2_tol.toml, docs/time-steps.md)
+	$(PY) -m valvepetsc run $(RUN_FLAGS) runs/dfg_2d2_tol.toml $(ARGS)
 
 .PHONY: dfg-3d1z dfg-3d1z-study dfg-3d2z mms-3d
 dfg-3d1z: install           ## DFG 3D-1Z (steady, Re = 20) on curved tetrahedra with errors against the reference (docs/3d.md)

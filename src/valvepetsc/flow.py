@@ -1,6 +1,8 @@
 """A flow-only run (no solid): steady or time-dependent Navier–Stokes with the
 conditions of a run file, drag/lift/Δp as the DFG benchmark defines them, in a channel
-whose compliant walls move with the flow (issue 27)."""
+whose compliant walls move with the flow (issue 27); with ``[time] tolerance`` the steps are
+chosen by BDF2's local error estimate of the velocity (:mod:`valvepetsc.stepsize`,
+:meth:`FlowSimulation._controlled`)."""
 
 from __future__ import annotations
 
@@ -14,7 +16,7 @@ from mpi4py import MPI
 
 import numpy as np
 
-from valvepetsc import io, newton, post, retry
+from valvepetsc import io, newton, post, retry, stepsize
 from valvepetsc.assembly import Assembler, Dirichlet
 from valvepetsc.collective import on_root
 from valvepetsc.config import ConfigError, Run
@@ -74,7 +76,8 @@ class FlowState(NamedTuple):
     Windkessels' pressures p_c and the scheme's time integral of the inflow less the outflow
     (the channel's volume change, if the scheme keeps the geometric conservation law);
     ``prev`` the state one step earlier (BDF2; its own ``prev`` dropped), ``dt`` the step
-    from it."""
+    from it, ``du`` the scheme's rate of ``u`` over that step (backward Euler's or BDF2's
+    derivative at tⁿ: the slope of the error estimate's predictor)."""
 
     step: int
     t: float
@@ -87,6 +90,7 @@ class FlowState(NamedTuple):
     inflow: float
     prev: "FlowState | None" = None
     dt: float | None = None  # the step that led here (BDF2's Δtⁿ⁻¹)
+    du: np.ndarray | None = None  # (uⁿ − ũ)/Δt_eff of that step
 
 
 class FlowStep(NamedTuple):
@@ -129,8 +133,11 @@ class FlowSimulation:
         self.motion = MeshMotion(self.mesh, np.concatenate([w.nodes for w in self.walls]),
                                  run.motion.stiffening) if self.walls else None
         self.reuse = newton.Reuse()  # the mesh's topology never changes: one pattern, one analysis
-        s = residual_scales(self.mesh, run.fluid.rho, run.fluid.eta, velocity_scale(run.bcs, run.fluid.rho))
+        self.U = velocity_scale(run.bcs, run.fluid.rho)  # also the velocity error estimate's unit
+        s = residual_scales(self.mesh, run.fluid.rho, run.fluid.eta, self.U)
         self.scales = {**s, **{k: v for w in self.walls for k, v in w.scales(s).items()}}  # Newton's stopping test
+        tm = run.time
+        self.controller = stepsize.Controller(tm.tolerance, tm.dt_min, tm.dt_max) if tm.adaptive else None
         dt = None if run.time.steady else run.time.dt
         first = self._system(self.start(), 0.0, dt, None)
         self.fluid, self.naturals, self.dirichlet, self.assembler = first.fluid, first.naturals, first.dirichlet, \
@@ -254,44 +261,56 @@ class FlowSimulation:
     def columns(self) -> list[str]:
         """The history's columns: the flow's, each wall's, and (with walls) the channel's
         volume and the time integral of its inflow less its outflow."""
-        cols = ["step", "t", "c_D", "c_L", "dp", "newton_its", "linear_its", "step_s"]
+        cols = ["step", "t", "dt", "c_D", "c_L", "dp", "newton_its", "linear_its", "step_s"]
         if self.walls:
             cols += [c for w in self.walls for c in w.columns()] + ["volume", "inflow_volume"]
+        if self.controller:
+            cols.append("err")  # the step's estimate over the tolerance (nan: not judged)
         return cols
 
     def _march(self, x: np.ndarray, series: io.XDMFSeries) -> dict:
         """March to t_end: each step solved (:meth:`_attempt`) under the runners' retry policy
-        (:mod:`valvepetsc.retry`: the fallback line search, then Δt/2), the last step
-        shortened to land on t_end; a step that fails at the smallest Δt stops the run."""
+        (:mod:`valvepetsc.retry`: the fallback line search, then Δt/2), of the run's Δt, the last
+        step shortened to land on t_end, or of the controller's (:meth:`_controlled`); a step that
+        fails at the smallest Δt stops the run."""
         cfg, tm = self.cfg, self.cfg.time
         hist = io.History(self.out / "history.csv", self.columns(), self.comm.rank)
         st, rows, linear = self.start(), [], []
         volume0 = area(self.mesh) if self.walls else None  # the walls' volume balance
         free = not newton.option_given("snes_linesearch_type", PREFIX, cfg.petsc)
         policy = retry.Policy(retry.FALLBACK if free else {}, retry.MAX_HALVINGS)
+        dt_next, err, rejected = tm.dt, None, 0  # the controller's memory
 
         def retrying(e, nxt):
             how = f"the {retry.FALLBACK['snes_linesearch_type']} line search" if nxt.options else f"Δt = {nxt.size:.3g}"
             self._say(f"  step {st.step + 1}: {e}; retrying with {how}")
 
-        while st.t < tm.t_end - 1e-9 * tm.dt:
-            ts = perf_counter()
-            rest = tm.t_end - st.t
+        def solve(dt: float) -> tuple[FlowStep, newton.NewtonResult, FlowState]:
+            """The step of ``dt`` from ``st``, retried by the policy."""
+            low = dt / 2 ** retry.MAX_HALVINGS
             try:
-                (sy, res, nxt), a = policy.run(lambda a: self._attempt(st, x, a), tm.dt if rest > tm.dt * (1 - 1e-9)
-                                               else rest, retrying)
+                return policy.run(lambda a: self._attempt(st, x, a), dt, retrying)[0]
             except newton.NewtonFailure as e:
                 raise FlowFailure(f"{cfg.path}: step {st.step + 1} (t = {st.t:.6g} s + Δt) failed down to Δt = "
-                                  f"{tm.dt / 2 ** retry.MAX_HALVINGS:.3g}: {e}; the run stops (its history so far "
-                                  "is written)") from None
+                                  f"{low:.3g}: {e}; the run stops (its history so far is written)") from None
             except MeshFolded as e:
-                raise ConfigError(f"{cfg.path}: after t = {st.t:.6g} s {e} even with Δt = "
-                                  f"{tm.dt / 2 ** retry.MAX_HALVINGS:.3g}: the walls are too soft for this load; the "
-                                  "run stops (its history so far is written)") from None
+                raise ConfigError(f"{cfg.path}: after t = {st.t:.6g} s {e} even with Δt = {low:.3g}: the walls are "
+                                  "too soft for this load; the run stops (its history so far is written)") from None
+
+        while st.t < tm.t_end - 1e-9 * tm.dt:
+            ts = perf_counter()
+            if self.controller:
+                (sy, res, nxt), err, dt_next, r = self._controlled(st, solve, dt_next, err)
+                rejected += r
+            else:
+                rest = tm.t_end - st.t
+                sy, res, nxt = solve(tm.dt if rest > tm.dt * (1 - 1e-9) else rest)
             x, t, n = res.x, nxt.t, nxt.step
             q = self.quantities(x, sy)
-            row = {"step": n, "t": t, "c_D": q.get("c_D", math.nan), "c_L": q.get("c_L", math.nan),
+            row = {"step": n, "t": t, "dt": nxt.dt, "c_D": q.get("c_D", math.nan), "c_L": q.get("c_L", math.nan),
                    "dp": q.get("dp", math.nan), "newton_its": res.its, "linear_its": int(res.linear_its.max())}
+            if self.controller:
+                row["err"] = math.nan if err is None else err
             linear.extend(res.linear_its)
             done = t >= tm.t_end - 1e-9 * tm.dt
             if io.due(st.t, t, tm.save_every, 1e-9 * tm.dt) or done:
@@ -304,16 +323,53 @@ class FlowSimulation:
             row["step_s"] = perf_counter() - ts
             hist.append(row)
             rows.append(row)
-            self._say(f"step {n:6d}/{int(round(tm.t_end / tm.dt))} t={t:.5f} newton {res.its} "
+            of = "" if self.controller else f"/{int(round(tm.t_end / tm.dt))}"
+            self._say(f"step {n:6d}{of} t={t:.5f} dt={nxt.dt:.3g} newton {res.its} "
                       f"(linear ≤ {row['linear_its']}) |F|={res.history[-1]:.2e} c_D={row['c_D']:.5f} "
                       f"c_L={row['c_L']:+.5f} {row['step_s']:.2f} s/step{res.note}")
         hist.close()
-        out = {**_linear(np.array(linear)), **periodic_summary(
+        out = {"steps": len(rows), **({"rejected": rejected} if self.controller else {}),
+               **_linear(np.array(linear)), **periodic_summary(
             np.array([r["t"] for r in rows]), np.array([r["c_D"] for r in rows]), np.array([r["c_L"] for r in rows]),
             cfg.post)}
         if self.walls:
             out["volume_balance"] = volume_balance(rows, volume0)
         return out
+
+    def _controlled(self, st: FlowState, solve, dt: float, err_prev: float | None):
+        """One accepted step from ``st`` of an error-controlled run (:mod:`valvepetsc.stepsize`):
+        steps of the controller's ``dt`` (landed on t_end) by ``solve``, each judged by
+        :meth:`estimate` and, if rejected, retried with a shorter Δt; the first step (backward
+        Euler) is not judged.  ``err_prev`` the last accepted step's estimate over the tolerance
+        (None: it was not judged).  Returns the step, its estimate over the tolerance (None: not
+        judged), the next Δt to try and the number of steps rejected."""
+        ctrl, marks, rejected = self.controller, [self.cfg.time.t_end], 0
+        dt = stepsize.land(dt, st.t, marks)
+        while True:
+            step = solve(dt)
+            dt = step[2].dt  # halved if Newton failed
+            if st.prev is None:  # backward Euler: no estimate; the next step as long
+                verdict, err = stepsize.Verdict(True, dt), None
+            else:
+                err = self.estimate(st, step[2]) / ctrl.tol
+                verdict = ctrl.judge(err, dt, err_prev)
+            if verdict.accept:
+                return step, err, verdict.dt, rejected
+            rejected += 1
+            self._say(f"  step {st.step + 1}: Δt = {dt:.3g} rejected (estimate {err:.3g} × tolerance), retrying "
+                      f"with Δt = {verdict.dt:.3g}")
+            dt = stepsize.land(verdict.dt, st.t, marks)
+
+    def estimate(self, st: FlowState, nxt: FlowState) -> float:
+        """The estimated local error of the BDF2 step from ``st`` (which has the step before) to
+        ``nxt``: Milne's device on the velocity's nodal values (vertices and edge midpoints;
+        :func:`~valvepetsc.stepsize.estimate`: uⁿ⁺¹ against the predictor from uⁿ⁻¹, uⁿ and the
+        scheme's rate u̇ⁿ), the rms over them in units of the run's velocity scale U."""
+        k = self.mesh.nv + self.mesh.ne
+        w_old = None if st.prev.dt is None else st.dt / st.prev.dt  # None: st was reached by backward Euler
+        pred = stepsize.predict(st.u[:k], st.prev.u[:k], st.du[:k], nxt.dt, st.dt)
+        factor = stepsize.milne_factor(nxt.dt / st.dt, w_old)
+        return stepsize.estimate({"u": nxt.u[:k]}, {"u": pred}, {"u": self.U}, factor)["u"]
 
     def _attempt(self, st: FlowState, x: np.ndarray, a) -> tuple[FlowStep, newton.NewtonResult, FlowState]:
         """One try (:class:`valvepetsc.retry.Attempt`) of the step from ``st`` (Newton started
@@ -345,7 +401,8 @@ class FlowSimulation:
             mesh = self.motion.moved(np.concatenate([wl.displacement(ws) for wl, ws in zip(self.walls, walls)]))
             d = mesh.node_coords() - self.mesh.node_coords()
             u_grid = (d - _shifted(st, "d", w)) / dte
-        return FlowState(st.step + 1, t, u, mesh, d, u_grid, walls, pc, inflow, st._replace(prev=None), dt)
+        du = (u - _shifted(st, "u", w)) / dte
+        return FlowState(st.step + 1, t, u, mesh, d, u_grid, walls, pc, inflow, st._replace(prev=None), dt, du)
 
 
 #: what a mesh's cells are called in the log and in results.json

@@ -121,9 +121,14 @@ CORPUS = {
     "flow: t_end not a whole number of steps": (
         edit(DFG, "steady = true", 'steady = false\ndt = "0.01 s"\nt_end = "0.025 s"'), {},
         "t_end: must be a whole number of steps dt (t_end / dt = 2.5)"),
-    "flow: error-controlled steps": (
-        edit(DFG, "steady = true", 'steady = false\ndt = "0.01 s"\nt_end = "0.02 s"\nscheme = "bdf2"\ntolerance = 1e-4'),
-        {}, "time.tolerance: error-controlled steps are for fsi runs (this is a fluid run: give a fixed dt)"),
+    "flow: tolerance 0": (edit(DFG, "steady = true", 'steady = false\ndt = "0.01 s"\nt_end = "0.02 s"\n'
+                               'scheme = "bdf2"\ntolerance = 0'), {}, "time.tolerance: must be > 0, got 0"),
+    "flow: dt_min above dt_max": (edit(DFG, "steady = true", 'steady = false\ndt = "0.01 s"\nt_end = "0.02 s"\n'
+                                       'scheme = "bdf2"\ntolerance = 1e-4\ndt_min = "5 ms"\ndt_max = "1 ms"'), {},
+                                  "dt_min = 0.005 s exceeds dt_max = 0.001 s"),
+    "flow: adaptive backward Euler": (edit(DFG, "steady = true", 'steady = false\ndt = "0.01 s"\nt_end = "0.02 s"\n'
+                                           'tolerance = 1e-4'), {},
+                                      "tolerance: error-controlled steps need scheme = \"bdf2\""),
     "flow: pressure point outside": (edit(DFG, '["0.25 m", "0.2 m"]', '["2.5 m", "0.2 m"]'), {},
                                      "post.pressure_points: point [2.5, 0.2] is not inside the mesh"),
     "flow: unknown force part": (edit(DFG, 'forces = "cylinder"', 'forces = "cilinder"'), {},

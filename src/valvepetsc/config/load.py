@@ -574,8 +574,8 @@ def _solid_case(top: Table, root: Path) -> SolidCase:
 
 @reads("time", "Steady, or time steps from 0 to `t_end`: of a fixed `dt`, or chosen by an error estimate "
                "(`tolerance`, docs/time-steps.md).")
-def _time(tt: Table, experiment: str) -> Time:
-    """The ``[time]`` table of a time-dependent run of ``experiment``."""
+def _time(tt: Table) -> Time:
+    """The ``[time]`` table of a time-dependent (fluid or fsi) run."""
     every = tt.data.get("save_every")
     if isinstance(every, int) and not isinstance(every, bool):  # before issue 28 a number of steps
         raise ConfigError(f"{tt.where}.save_every: a time, e.g. \"10 ms\" (a bare {every} was a number of steps)")
@@ -587,9 +587,10 @@ def _time(tt: Table, experiment: str) -> Time:
                 tt.q("save_every", "time", None, positive=True,
                      doc="write the XDMF fields every this long (a time, e.g. \"10 ms\"; unset: every step)"),
                 tt.q("tolerance", "1", None, positive=True,
-                     doc="choose the steps by BDF2's local error estimate (fsi runs, scheme = \"bdf2\"): the "
-                         "leaflets' configuration's estimated local error (rms over their nodes, in units of the "
-                         "largest leaflet's size) at most this per step (docs/time-steps.md)"))
+                     doc="choose the steps by BDF2's local error estimate (scheme = \"bdf2\"): per step, the "
+                         "estimated local error at most this of the leaflets' configuration (fsi runs: rms over "
+                         "their nodes, in units of the largest leaflet's size) or of the fluid velocity (fluid runs: "
+                         "rms over its nodes, in units of the run's velocity scale U) (docs/time-steps.md)"))
     lo = tt.q("dt_min", "time", None, positive=True, doc="with `tolerance`: the shortest step, and how closely a "
                                                          "contact event is located (default dt/1000)")
     hi = tt.q("dt_max", "time", None, positive=True, doc="with `tolerance`: the longest step (default t_end/10)")
@@ -601,9 +602,6 @@ def _time(tt: Table, experiment: str) -> Time:
         if round(n) < 1 or abs(n - round(n)) > 1e-6 * n:
             raise ConfigError(f"{tt.where}.t_end: must be a whole number of steps dt (t_end / dt = {n:.6g})")
         return time
-    if experiment != "fsi":
-        raise ConfigError(f"{tt.where}.tolerance: error-controlled steps are for fsi runs (this is a "
-                          f"{experiment} run: give a fixed dt)")
     if time.scheme != "bdf2":
         raise ConfigError(f"{tt.where}.tolerance: error-controlled steps need scheme = \"bdf2\" (the estimate "
                           f"is BDF2's), got \"{time.scheme}\"")
@@ -666,7 +664,7 @@ def load(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Run:
 
         tt = top.sub("time", {})
         steady = tt.get("steady", True, bool, doc="a steady solve (fluid runs); fsi runs need false")
-        time = Time(True) if steady else _time(tt, experiment)
+        time = Time(True) if steady else _time(tt)
         tt.done()
 
         bcs = tuple(_bc(t, root) for t in tables(top, "bc"))
