@@ -214,9 +214,9 @@ def test_leaflet_material_table(tmp_path):
     (a,) = write(tmp_path, SLAB).leaflets
     assert a.material == NeoHookean(1.2e6) and a.rho == 0.0
     table = ('rho = "1.1 g/cm^3"\n[solid.material]\nlaw = "fibre"\nG = "34.8 kPa"\nk1 = "31.3 kPa"\nk2 = 55.93\n'
-             'angle = "0.5 rad"\nfamilies = 2\nform = "energy"\n')
+             'angle = "0.5 rad"\nfamilies = 2\nform = "energy"\ndelta = 1e-3\n')
     (b,) = write(tmp_path, SLAB.replace(SLAB_G, "").replace("[contact]", table + "\n[contact]")).leaflets
-    assert b.material == Fibre(34.8e3, 31.3e3, 55.93, 0.5, 2, "energy") and b.rho == pytest.approx(1100.0)
+    assert b.material == Fibre(34.8e3, 31.3e3, 55.93, 0.5, 2, "energy", 1e-3) and b.rho == pytest.approx(1100.0)
     assert b.material.scale == pytest.approx(66.1e3)
     for text, message in (
             (SLAB.replace("[contact]", '[solid.material]\nG = "1 MPa"\n[contact]'), "give G in its material table"),

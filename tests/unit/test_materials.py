@@ -4,11 +4,12 @@ by finite differences for both laws and both forms, and the energy form's symmet
 Run with ``-s`` to see the measured figures."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from valvepetsc.materials import Fibre, MaterialError, NeoHookean, as_material
+from valvepetsc.materials import Fibre, MaterialError, NeoHookean, as_material, fibre
 from valvepetsc.solid import (Displacement, SolidProblem, SolidTerm, Traction, cauchy_stress, deformation_gradient,
                               fibre_fields, layout_for, quasi_static)
 from valvepetsc.solidmesh import strip
@@ -21,6 +22,7 @@ FORMS = ("cauchy", "energy")
 
 def _psi4(I4):
     E = I4 - 1.0
+    assert not 0.0 < E < fibre.DEFAULT_DELTA  # the closed form is the law's outside its smoothed switch
     return K1 * E * math.exp(K2 * E * E) if E > 0 else 0.0
 
 
@@ -151,6 +153,52 @@ def test_element_jacobian_by_finite_differences(stretched, form, material):
     assert worst < 1e-7
 
 
+def _point(law, F, energy, p=0.3):
+    """P and A4 = ∂P/∂F of ``law``'s point function at F (pressure p)."""
+    P, A4 = np.zeros((2, 2)), np.zeros((2, 2, 2, 2))
+    fibre.point(law.params, law.directions([[1.0, 0.0]])[0], F, np.linalg.inv(F), np.linalg.det(F), p, energy,
+                P, A4, True)
+    return P, A4
+
+
+def _stretched_to(E, angle=0.3):
+    """An F of J ≈ 1 that gives the fibre at ``angle`` the strain I4 − 1 = E exactly."""
+    F0 = np.array([[1.0, 0.15], [-0.05, 1.0]])
+    a = F0 @ [math.cos(angle), math.sin(angle)]
+    return F0 * math.sqrt((1.0 + E) / (a @ a))
+
+
+@pytest.mark.parametrize("energy", [False, True])
+def test_switch_has_a_continuous_tangent(energy):
+    """With δ > 0 the fibres' tangent is continuous where they switch on (I4 = 1) and where the
+    smoothstep ends (I4 = 1 + δ), consistent (central differences) inside the ramp, and the
+    energy form's is symmetric there (the stress has an energy); the sharp switch (δ = 0)
+    jumps by 4 k1 at I4 = 1."""
+    law = Fibre(G, K1, K2, 0.3, 1)  # the default δ
+    assert law.delta > 0
+    for E0 in (0.0, law.delta):
+        jump = np.abs(_point(law, _stretched_to(E0 + 1e-11), energy)[1]
+                      - _point(law, _stretched_to(E0 - 1e-11), energy)[1]).max()
+        assert jump < 1e-5 * K1, (E0, jump)
+    sharp = np.abs(_point(replace(law, delta=0.0), _stretched_to(1e-11), energy)[1]
+                   - _point(replace(law, delta=0.0), _stretched_to(-1e-11), energy)[1]).max()
+    assert sharp > 0.5 * K1
+    for E in (0.2 * law.delta, 0.5 * law.delta, 0.9 * law.delta):
+        F = _stretched_to(E)
+        P, A4 = _point(law, F, energy)
+        fd = np.zeros_like(A4)
+        h = 1e-8
+        for k in range(2):
+            for L in range(2):
+                dF = np.zeros((2, 2))
+                dF[k, L] = h
+                fd[..., k, L] = (_point(law, F + dF, energy)[0] - _point(law, F - dF, energy)[0]) / (2 * h)
+        assert np.abs(fd - A4).max() < 1e-7 * np.abs(A4).max(), E
+        if energy:
+            assert np.abs(A4 - A4.transpose(2, 3, 0, 1)).max() < 1e-14 * np.abs(A4).max()
+    print(f"\ntangent jump across I4 = 1 ± 1e-11: delta = {law.delta:g} below 1e-5 k1, sharp switch {sharp / K1:.2f} k1")
+
+
 def test_energy_form_has_a_symmetric_tangent(stretched):
     """With Δt = 1 the element Jacobian of the energy form is symmetric (the second
     derivative of Ψ − (G + p)(J − 1)); that of Eq. 6's form is not."""
@@ -179,7 +227,8 @@ def test_forms_agree_where_J_is_one():
 
 def test_bad_parameters():
     for kw, key in (({"k1": -1.0}, "k1"), ({"k2": -0.1}, "k2"), ({"families": 3}, "families"),
-                    ({"form": "pk2"}, "form"), ({"G": 0.0}, "G"), ({"angle": math.inf}, "angle")):
+                    ({"form": "pk2"}, "form"), ({"G": 0.0}, "G"), ({"angle": math.inf}, "angle"),
+                    ({"delta": -1e-3}, "delta")):
         with pytest.raises(MaterialError, match=f"^{key} must"):
             Fibre(**{"G": G, "k1": K1, "k2": K2, **kw})
     assert as_material(2.0) == NeoHookean(2.0) and Fibre(G, 0.0, 0.0).scale == G

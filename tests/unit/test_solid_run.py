@@ -230,6 +230,8 @@ CASES = {
                     "material.k1: must be ≥ 0, got -1000000.0"),
     "negative k2": (BASE.replace('G = "1.2 MPa"', FIBRE.replace("k2 = 2.0", "k2 = -2.0")),
                     "material.k2: must be ≥ 0, got -2.0"),
+    "negative delta": (BASE.replace('G = "1.2 MPa"', FIBRE + "\ndelta = -1e-3"),
+                       "material.delta: must be ≥ 0, got -0.001"),
     "three families": (BASE.replace('G = "1.2 MPa"', FIBRE.replace("families = 2", "families = 3")),
                        "material.families: must be 1 or 2, got 3"),
     "angle without unit": (BASE.replace('G = "1.2 MPa"', FIBRE.replace('angle = "20 deg"', "angle = 20")),

@@ -11,6 +11,12 @@ current fibre a = F a0, the fibre part of ∂Ψ/∂F is 2 ψ4 a ⊗ a0, and
 
     σ = −p I + G (B − I) + Σ 2 ψ4 a ⊗ a        (J = 1).
 
+The switch at I4 = 1 is smoothed over 0 < E = I4 − 1 < δ (``delta``): ψ4 is multiplied by the
+smoothstep w(t) = 3t² − 2t³, t = E/δ, there, so that ψ4 and its derivative are continuous (the
+sharp switch's ψ4' jumps from 0 to k1, and a Jacobian taken on one side is stale on the other).
+The fibre energy is then ∫₀^E w ψ4 dE; the fibres still carry no compression, and for E ≥ δ
+the stress is the one above.  δ = 0 is the sharp switch.
+
 ``form = "cauchy"`` pulls this σ back (P = J σ F^{-T}, Eq. 6's form); ``"energy"`` takes
 P = ∂Ψ/∂F − (G + p) cof F (:mod:`valvepetsc.materials.neohookean`).
 """
@@ -28,6 +34,9 @@ from valvepetsc.materials import neohookean
 from valvepetsc.materials.base import DEFAULT_FORM, MaterialError, check_form, check_positive
 
 CODE = 1
+#: The smoothing width δ of the switch (in I4 − 1) when none is given: measured on 5.1
+#: (docs/materials.md, "Cost of the fibre law").
+DEFAULT_DELTA = 1e-3
 
 
 @dataclass(frozen=True)
@@ -42,6 +51,7 @@ class Fibre:
     angle: float = 0.0
     families: int = 1
     form: str = DEFAULT_FORM
+    delta: float = DEFAULT_DELTA
 
     name: ClassVar[str] = "fibre"
     code: ClassVar[int] = CODE
@@ -50,12 +60,15 @@ class Fibre:
                             "k2": ("1", "the fibres' exponential stiffening"),
                             "angle": ("angle", "the fibres' angle to the leaflet's axis (the centre-line direction), "
                                                "with its unit, e.g. \"30 deg\""),
-                            "families": (int, "1: one family at `angle`; 2: two at ± `angle`")}
+                            "families": (int, "1: one family at `angle`; 2: two at ± `angle`"),
+                            "delta": ("1", "the width in I4 − 1 over which the fibres' tension is switched on "
+                                           "(smoothly: ψ4 × the smoothstep of (I4 − 1)/delta); 0: a sharp switch")}
 
     def __post_init__(self):
         check_positive("G", self.G)
         check_positive("k1", self.k1, allow_zero=True)
         check_positive("k2", self.k2, allow_zero=True)
+        check_positive("delta", self.delta, allow_zero=True)
         if not (isinstance(self.angle, (int, float)) and math.isfinite(self.angle)):
             raise MaterialError("angle", f"must be a finite number, got {self.angle}")
         if self.families not in (1, 2) or isinstance(self.families, bool):
@@ -64,8 +77,8 @@ class Fibre:
 
     @property
     def params(self) -> np.ndarray:
-        """The point function's parameters: [G, k1, k2]."""
-        return np.array([self.G, self.k1, self.k2], dtype=np.float64)
+        """The point function's parameters: [G, k1, k2, delta]."""
+        return np.array([self.G, self.k1, self.k2, self.delta], dtype=np.float64)
 
     @property
     def scale(self) -> float:
@@ -96,11 +109,13 @@ def point(prm, a0, F, Fi, J, p, energy, P, A4, jac):
         ∂P_iJ/∂F_kL += s (2 ψ4 δ_ik a0_J a0_L + 4 ψ4' a_i a0_J a_k a0_L) [+ 2 ψ4 a_i a0_J J F^{-1}_Lk],
 
     with ψ4' = k1 exp(k2 E²)(1 + 2 k2 E²), E = I4 − 1, s = 1 (energy form) or J (Eq. 6's
-    form, whose J adds the bracket).  ``prm`` = [G, k1, k2]; ``a0`` (families, 2).
+    form, whose J adds the bracket); for E < δ, ψ4 × w and ψ4' w + ψ4 w' in their place,
+    w = 3t² − 2t³, t = E/δ.  ``prm`` = [G, k1, k2, δ]; ``a0`` (families, 2).
     """
     neohookean.point(prm, a0, F, Fi, J, p, energy, P, A4, jac)
     k1 = prm[1]
     k2 = prm[2]
+    delta = prm[3]
     s = 1.0 if energy else J
     for f in range(a0.shape[0]):
         b0 = a0[f, 0]
@@ -113,6 +128,10 @@ def point(prm, a0, F, Fi, J, p, energy, P, A4, jac):
         ex = math.exp(k2 * E * E)
         psi4 = k1 * E * ex
         dpsi4 = k1 * ex * (1.0 + 2.0 * k2 * E * E)
+        if E < delta:  # the smoothstep w(t) of the switch, w(0) = w'(0) = 0, w(1) = 1, w'(1) = 0
+            t = E / delta
+            dpsi4 = dpsi4 * t * t * (3.0 - 2.0 * t) + psi4 * 6.0 * t * (1.0 - t) / delta
+            psi4 *= t * t * (3.0 - 2.0 * t)
         for i in range(2):
             ai = c0 if i == 0 else c1
             for jj in range(2):
