@@ -12,9 +12,9 @@ the elements each rank assembled in the last step.
 ``--refine L`` halves 5.1's base mesh sizes (h_zone, h_far of ``geometry.slab``) L times,
 as ``studies/contact.py`` does (L = 1: 4× the triangles, issue 11's second case).
 ``--law fibre`` gives the leaflets the fibre law with the fibres along them (angle 0 to the
-centre-line, k1 = G, k2 = 1; issue 25); ``--law both`` alternates ``--pairs`` pairs of runs
-(neo-Hookean, then fibre, each its own simulation measured over the same steps) and prints
-each pair's step-time ratio fibre / neo-Hookean and their median.  ``--against FILE``
+centre-line, k1 = G, k2 = 1, the law's default δ; issue 25); ``--law both`` alternates
+``--pairs`` pairs of runs (neo-Hookean, then fibre, each its own simulation measured over the
+same steps) and prints each pair's step-time ratio fibre / neo-Hookean and their median.  ``--against FILE``
 alternates ``--pairs`` pairs of ``--run`` and ``FILE`` the same way and prints the ratio
 run / FILE (5.1 with compliant walls against the rigid 5.1, issue 27:
 ``--run runs/slab_compliant.toml --against runs/slab_contact.toml``).
