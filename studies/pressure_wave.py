@@ -16,10 +16,10 @@ Groups (every run BDF2, the outlet's resistance matched):
                (0.08 mm at 200 Hz) resolved: h = 0.5 mm with 0.05 and 0.025 mm at the wall;
                the attenuation against the reference quoted;
 ``nonlinear``  p0 = 1333 Pa (10 mmHg, η/R ≈ 7 %) and 10 Pa at the physical η on the uniform
-               0.5 mm mesh: η/p0 of the one against the other's.  (On the meshes graded to
-               0.05 mm at the wall Newton fails at 1.6 ms with p0 = 1333 Pa: the fixed end
-               of a wall without tension drops η ≈ 0.16 mm to 0 over one 0.05 mm element, and
-               the cells at the inlet's corner shear past use.)
+               0.5 mm mesh, both with the inlet's backflow stabilisation (β = 1): η/p0 of
+               the one against the other's.  (Without it Newton fails at 1.6–2.8 ms with
+               p0 = 1333 Pa: the traction inlet lets kinetic energy in, and the velocity at
+               the inlet next to the wall's fixed end grows tenfold within 0.4 ms; docs/walls.md.)
 
 Each run writes its own folder under ``out/pressure_wave_study/``; a finished run is not
 run again (delete its folder to redo it).  ``--quick`` runs the coarsest case of each group
@@ -51,13 +51,16 @@ STATIONS = (0.015, 0.03, 0.045)
 TOL = {"t": 0.01, "peak": 0.03, "trough": 0.05}  # the issue's bounds against the reference
 
 
-def case(name: str, h: float, dt: float, eta: float, p0: float, h_wall: float | None) -> config.Run:
+def case(name: str, h: float, dt: float, eta: float, p0: float, h_wall: float | None,
+         backflow: bool = False) -> config.Run:
     """``runs/pressure_wave.toml`` with element size ``h`` (``h_wall`` at the wall), step
-    ``dt``, viscosity ``eta`` and pulse amplitude ``p0``."""
+    ``dt``, viscosity ``eta`` and pulse amplitude ``p0``; with ``backflow`` the inlet's
+    backflow stabilisation (β = 1) too."""
     run = config.load("runs/pressure_wave.toml")
     params = {**run.mesh.params, "h": h, **({"h_wall": h_wall} if h_wall else {})}
     out = OUT / name
     bcs = tuple(replace(b, p=replace(b.p, amplitude=p0)) if b.kind == "pressure" else b for b in run.bcs)
+    bcs += (config.BC("inlet", "backflow", beta=1.0),) if backflow else ()
     return replace(run, name=name, mesh=replace(run.mesh, file=out / "mesh.msh", params=params),
                    fluid=replace(run.fluid, eta=eta), time=replace(run.time, dt=dt, save_every=10 ** 6),
                    bcs=bcs, output=out)
@@ -102,7 +105,8 @@ def main(argv=None) -> int:
         "linear": [("h", [(f"lin_h{h * 1e3:g}mm_dt0.1ms", h, 1e-4, None, 10.0) for h in (1e-3, 5e-4, 2.5e-4)]),
                    ("dt", [(f"lin_h0.5mm_dt{dt * 1e3:g}ms", 5e-4, dt, None, 10.0) for dt in (2e-4, 1e-4, 5e-5)])],
         "physical": [("h_wall", [(f"phys_hw{hw * 1e3:g}mm", 5e-4, 1e-4, hw, 10.0) for hw in (5e-5, 2.5e-5)])],
-        "nonlinear": [("p0", [("phys_h0.5mm", 5e-4, 1e-4, None, 10.0), ("nonlin_h0.5mm", 5e-4, 1e-4, None, 1333.0)])],
+        "nonlinear": [("p0", [("phys_h0.5mm_bf", 5e-4, 1e-4, None, 10.0),
+                              ("nonlin_h0.5mm_bf", 5e-4, 1e-4, None, 1333.0)])],
     }
     ok = True
     for g, seqs in groups.items():
@@ -113,7 +117,7 @@ def main(argv=None) -> int:
             seq = seq[:1] if a.quick else seq
             res = []
             for name, h, dt, hw, p0 in seq:
-                run = case(name, h, dt, eta_g, p0, hw)
+                run = case(name, h, dt, eta_g, p0, hw, backflow=g == "nonlinear")
                 hist = history(run)
                 ex = extrema(hist)
                 res.append(ex)

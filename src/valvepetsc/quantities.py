@@ -2,7 +2,11 @@
 ``summary.json`` — per leaflet its tip, contact, the force of the fluid on it, the flux
 through a section downstream of it and the leakage, its geometric orifice, peak stress and
 wall shear (the valve metrics' inputs, :mod:`valvepetsc.metrics`); Δp across the valve, the
-inflow, the probes, the element counts and the time split."""
+inflow, the probes, the element counts and the time split.  A row is the inflow, Δp and the
+columns of its items (:func:`step_row`): the :class:`Valve` (the leaflets'), every body of the
+step's problem that has columns (:class:`valvepetsc.problem.Body`: a leaflet–leaflet contact,
+a compliant wall, any new kind) and the :class:`Probes`, each from the step's
+:class:`Sample`."""
 
 from __future__ import annotations
 
