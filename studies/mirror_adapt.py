@@ -63,10 +63,10 @@ def main(argv=None):
     for t, active, nodes in steps:
         top = Curve(nodes)
         t0 = perf_counter()
-        adapt(half, [top], cc.eps_hat, sim.smoothing, allow_outside=True, ends=cc.ends)
+        adapt(half, [top], cc.eps_hat, sim.smoothing, allow_outside=True, ends=cc.ends, chords=cc.chords)
         t1 = perf_counter()
         am = adapt(full, [top, Curve(nodes * [1.0, -1.0])], cc.eps_hat, sim.smoothing,
-                   allow_outside=True, ends=cc.ends)
+                   allow_outside=True, ends=cc.ends, chords=cc.chords)
         t2 = perf_counter()
         p = am.mesh.points[am.mesh.triangles]
         d1, d2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]

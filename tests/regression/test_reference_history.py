@@ -11,6 +11,12 @@ tests/regression/test_reference_history.py``.
 
 When and why the references were regenerated (newest first):
 
+- issue 28: ``[cutcell] chords = "keep"`` made the default (a base edge with both ends on
+  γ^s that γ^s follows stays whole instead of being cut where round-off puts the crossing):
+  5.1's cut at its second step (t = 8 ms) has 25 coupling edges instead of 26 (2 triangles
+  fewer), every other step the same topology; the short 5.1 run moved by at most 5.4e-5 of
+  a column's scale (F_x, F_y 5.4e-5, tip_y 5.2e-5, dp 2.5e-5, tip_x 9.4e-7), contact from
+  the same step.  5.2 (reference_mitral) unchanged to 1e-10: not regenerated.
 - issue 26: the section fluxes integrated cell by cell (``post.flux_x``: exact for the P2
   trace on straight cells; one 64-point rule across the cells' kinks was 3e-4 off on a
   developed flow): ``q_in``, ``q_section`` and ``leak`` moved (5.1: 1.0e-4, 2.7e-6 and

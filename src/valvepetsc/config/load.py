@@ -302,10 +302,10 @@ def _cutcell(t: Table) -> CutCell:
                 t.q("film", "1", 0.01, doc="a free end closer to the contact wall than film × the wall's edge there "
                                           "is cut on the wall (the film closed), in [0, 0.5); 0 cuts films of any "
                                           "thickness"),
-                t.get("chords", "cut", str, choices=("cut", "keep"),
-                      doc="a base edge whose two ends lie on γ^s and which γ^s follows: cut where γ^s crosses it (by "
-                          "round-off on a straight stretch: the cut flickers from step to step), or kept whole as a "
-                          "γ^f edge (docs/time-steps.md)"))
+                t.get("chords", "keep", str, choices=("keep", "cut"),
+                      doc="a base edge whose two ends lie on γ^s and which γ^s follows: kept whole as a γ^f edge, or "
+                          "cut where γ^s crosses it (the paper's cut; by round-off on a straight stretch, so that the "
+                          "cut flickers from step to step: docs/time-steps.md)"))
     if not 0.0 < c.eps_hat < 0.5:
         raise ConfigError(f"{t.where}.eps_hat: must lie in (0, 0.5), got {c.eps_hat}")
     if not 0.0 <= c.film < 0.5:

@@ -225,9 +225,9 @@ class CutCell:
     #: a free end closer to the contact wall than film × the wall's edge there is cut on the
     #: wall (the film between them closed in the adapted mesh); 0 cuts films of any thickness
     film: float = 0.01
-    #: a base edge with both ends on γ^s that γ^s follows: "cut" where γ^s crosses it (by
-    #: round-off on a straight stretch) or "keep" (whole, a γ^f edge; docs/time-steps.md)
-    chords: str = "cut"
+    #: a base edge with both ends on γ^s that γ^s follows: "keep" (whole, a γ^f edge) or
+    #: "cut" where γ^s crosses it (by round-off on a straight stretch; docs/time-steps.md)
+    chords: str = "keep"
 
 
 @dataclass(frozen=True)
