@@ -337,28 +337,26 @@ class FlowSimulation:
         return out
 
     def _controlled(self, st: FlowState, solve, dt: float, err_prev: float | None):
-        """One accepted step from ``st`` of an error-controlled run (:mod:`valvepetsc.stepsize`):
-        steps of the controller's ``dt`` (landed on t_end) by ``solve``, each judged by
-        :meth:`estimate` and, if rejected, retried with a shorter Δt; the first step (backward
-        Euler) is not judged.  ``err_prev`` the last accepted step's estimate over the tolerance
-        (None: it was not judged).  Returns the step, its estimate over the tolerance (None: not
-        judged), the next Δt to try and the number of steps rejected."""
-        ctrl, marks, rejected = self.controller, [self.cfg.time.t_end], 0
-        dt = stepsize.land(dt, st.t, marks)
-        while True:
+        """One accepted step from ``st`` of an error-controlled run (:func:`valvepetsc.stepsize.controlled`,
+        landed on t_end): each step by ``solve`` judged by :meth:`estimate`; the first step
+        (backward Euler) is not judged.  ``err_prev`` the last accepted step's estimate over the
+        tolerance (None: it was not judged).  Returns the step, its estimate over the tolerance
+        (None: not judged), the next Δt to try and the number of steps rejected."""
+        ctrl = self.controller
+
+        def attempt(dt):
             step = solve(dt)
-            dt = step[2].dt  # halved if Newton failed
+            return step, step[2].dt
+
+        def judge(step, dt):
             if st.prev is None:  # backward Euler: no estimate; the next step as long
-                verdict, err = stepsize.Verdict(True, dt), None
-            else:
-                err = self.estimate(st, step[2]) / ctrl.tol
-                verdict = ctrl.judge(err, dt, err_prev)
-            if verdict.accept:
-                return step, err, verdict.dt, rejected
-            rejected += 1
-            self._say(f"  step {st.step + 1}: Δt = {dt:.3g} rejected (estimate {err:.3g} × tolerance), retrying "
-                      f"with Δt = {verdict.dt:.3g}")
-            dt = stepsize.land(verdict.dt, st.t, marks)
+                return stepsize.Verdict(True, dt), None
+            err = self.estimate(st, step[2]) / ctrl.tol
+            return ctrl.judge(err, dt, err_prev), err
+
+        step, _, verdict, err, rejected = stepsize.controlled(st.t, dt, [self.cfg.time.t_end], attempt, judge,
+                                                              lambda m: self._say(f"  step {st.step + 1}: {m}"))
+        return step, err, verdict.dt, rejected
 
     def estimate(self, st: FlowState, nxt: FlowState) -> float:
         """The estimated local error of the BDF2 step from ``st`` (which has the step before) to

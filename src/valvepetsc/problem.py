@@ -203,9 +203,13 @@ class Problem(NamedTuple):
     def scheme(self) -> Scheme:
         return self.level.scheme
 
+    def index(self, body) -> int:
+        """The place of ``body`` among :attr:`bodies` (by identity: bodies are not compared)."""
+        return next(k for k, b in enumerate(self.bodies) if b is body)
+
     def share(self, body) -> Share:
         """The share of ``body`` (one of :attr:`bodies`)."""
-        return self.shares[next(k for k, b in enumerate(self.bodies) if b is body)]
+        return self.shares[self.index(body)]
 
     def role(self, name: str) -> tuple:
         """The terms of one role over the bodies that have it, in body order."""

@@ -75,7 +75,7 @@ class Sample(NamedTuple):
 
     def own(self, body) -> np.ndarray:
         """The own state at tⁿ⁺¹ of ``body`` (one of the problem's bodies)."""
-        return self.owns[next(k for k, b in enumerate(self.problem.bodies) if b is body)]
+        return self.owns[self.problem.index(body)]
 
 
 def sections_served(cfg: Run, n_bodies: int) -> list[int]:

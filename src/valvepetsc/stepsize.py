@@ -161,3 +161,24 @@ def land(dt: float, t: float, marks) -> float:
             return 0.5 * gap
         break
     return dt
+
+
+def controlled(t: float, dt: float, marks, attempt, judge, say):
+    """One accepted step from ``t`` of an error-controlled run, the loop both runners share:
+    a step of ``dt`` landed on the ``marks`` (:func:`land`) made by ``attempt(dt)`` → (its
+    result, the Δt it took: shorter if Newton's retries halved it) and judged by
+    ``judge(result, Δt)`` → (:class:`Verdict`, the estimate over the tolerance or None: a
+    step not judged by it, an event); a rejected step is said (``say``) and retried with the
+    verdict's Δt.  Returns the result, its Δt, the verdict, the estimate and the number of
+    steps rejected."""
+    rejected = 0
+    dt = land(dt, t, marks)
+    while True:
+        out, dt = attempt(dt)
+        verdict, err = judge(out, dt)
+        if verdict.accept:
+            return out, dt, verdict, err, rejected
+        rejected += 1
+        say(f"Δt = {dt:.3g} rejected (" + ("an event" if err is None else f"estimate {err:.3g} × tolerance")
+            + f"), retrying with Δt = {verdict.dt:.3g}")
+        dt = land(verdict.dt, t, marks)

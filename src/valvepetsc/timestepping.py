@@ -649,27 +649,25 @@ class FSISimulation:
         st, ctrl, c = self.state, self.controller, self.control
         t_end = self.cfg.time.t_end
         marks = [*(ts for ts in sorted(self.cfg.snapshots) if st.t < ts < t_end), t_end]
-        dt = stepsize.land(c.dt, st.t, marks)
-        while True:
+
+        def attempt(dt):
             solved = self._advance(dt)
             with _event("record"):
                 q = self._record(solved)
-            dt = solved.state.t - st.t  # halved if Newton failed
             event = bool(self.history) and any(q[k] != self.history[-1][k] for k in q if k.startswith(ACTIVE))
+            return (solved, q, event), solved.state.t - st.t  # halved if Newton failed
+
+        def judge(out, dt):
             if st.xs_old is None:  # backward Euler: no estimate; the next step as long
-                verdict, err = stepsize.Verdict(True, dt), None
-            elif event:
-                verdict, err = stepsize.event_step(ctrl, dt, 1.0), None
-            else:
-                err = self.estimate(st, solved.state.xs, dt, c.w) / ctrl.tol
-                verdict = ctrl.judge(err, dt, c.err)
-            if verdict.accept:
-                break
-            self.rejected += 1
-            self._say(f"  step {st.step + 1}: Δt = {dt:.3g} rejected ("
-                      + ("a contact event" if event else f"estimate {err:.3g} × tolerance")
-                      + f"), retrying with Δt = {verdict.dt:.3g}")
-            dt = stepsize.land(verdict.dt, st.t, marks)
+                return stepsize.Verdict(True, dt), None
+            if out[2]:
+                return stepsize.event_step(ctrl, dt, 1.0), None
+            err = self.estimate(st, out[0].state.xs, dt, c.w) / ctrl.tol
+            return ctrl.judge(err, dt, c.err), err
+
+        (solved, q, event), dt, verdict, err, rejected = stepsize.controlled(
+            st.t, c.dt, marks, attempt, judge, lambda m: self._say(f"  step {st.step + 1}: {m}"))
+        self.rejected += rejected
         self.control = Control(verdict.dt, err, None if st.xs_old is None or event else dt / st.dt_old)
         if event:  # BDF2 restarts: no step or prediction spans the switch
             solved = solved._replace(state=replace(solved.state, xs_old=None, a_old=None))

@@ -173,7 +173,7 @@ def test_switch_has_a_continuous_tangent(energy):
     """With δ > 0 the fibres' tangent is continuous where they switch on (I4 = 1) and where the
     smoothstep ends (I4 = 1 + δ), consistent (central differences) inside the ramp, and the
     energy form's is symmetric there (the stress has an energy); the sharp switch (δ = 0)
-    jumps by 4 k1 at I4 = 1."""
+    jumps at I4 = 1 (measured 3.27 / 3.44 k1, cauchy / energy; asserted > k1/2)."""
     law = Fibre(G, K1, K2, 0.3, 1)  # the default δ
     assert law.delta > 0
     for E0 in (0.0, law.delta):
