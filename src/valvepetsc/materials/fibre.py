@@ -55,14 +55,14 @@ class Fibre:
 
     name: ClassVar[str] = "fibre"
     code: ClassVar[int] = CODE
-    keys: ClassVar[dict] = {"G": ("pressure", "the matrix's shear modulus"),
-                            "k1": ("pressure", "the fibres' stiffness"),
-                            "k2": ("1", "the fibres' exponential stiffening"),
+    keys: ClassVar[dict] = {"G": ("pressure", "the matrix's shear modulus (> 0)"),
+                            "k1": ("pressure", "the fibres' stiffness (≥ 0)"),
+                            "k2": ("1", "the fibres' exponential stiffening (≥ 0)"),
                             "angle": ("angle", "the fibres' angle to the leaflet's axis (the centre-line direction), "
                                                "with its unit, e.g. \"30 deg\""),
                             "families": (int, "1: one family at `angle`; 2: two at ± `angle`"),
                             "delta": ("1", "the width in I4 − 1 over which the fibres' tension is switched on "
-                                           "(smoothly: ψ4 × the smoothstep of (I4 − 1)/delta); 0: a sharp switch")}
+                                           "(smoothly: ψ4 × the smoothstep of (I4 − 1)/delta; ≥ 0); 0: a sharp switch")}
 
     def __post_init__(self):
         check_positive("G", self.G)

@@ -41,7 +41,7 @@ class NeoHookean:
     families: ClassVar[int] = 0
     #: run-file keys → (their dimension (:mod:`valvepetsc.config.units`), their meaning for
     #: ``valvepetsc keys``)
-    keys: ClassVar[dict] = {"G": ("pressure", "shear modulus (Eq. 6)")}
+    keys: ClassVar[dict] = {"G": ("pressure", "shear modulus (Eq. 6; > 0)")}
 
     def __post_init__(self):
         check_positive("G", self.G)
