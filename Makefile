@@ -35,10 +35,10 @@ $(VENV)/.apt-done:
 	  $$($(VENV)/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")/petsc-debian.pth
 	touch $@
 
-$(VENV)/.pip-done: $(VENV)/.apt-done pyproject.toml
+$(VENV)/.pip-done: $(VENV)/.apt-done pyproject.toml Makefile
 	/usr/bin/python3 -c "import numpy; print('numpy==' + numpy.__version__)" > $(VENV)/constraints.txt
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -c $(VENV)/constraints.txt numba gmsh meshio h5py pytest matplotlib hypothesis
+	$(PY) -m pip install -q -c $(VENV)/constraints.txt numba gmsh meshio h5py pytest pytest-xdist matplotlib hypothesis
 	$(PY) -m pip install -q -c $(VENV)/constraints.txt --no-deps --no-build-isolation -e . || \
 	  $(PY) -m pip install -q -c $(VENV)/constraints.txt -e .
 	$(PY) -c "import petsc4py, mpi4py, numba, gmsh, meshio, h5py, matplotlib; from petsc4py import PETSc"
@@ -56,8 +56,12 @@ slab-figures: install       ## Figs. 8-10 and the history of the last 5.1 run (r
 
 test: test-serial test-mpi  ## all tests: serial, then the mpi ones under mpirun -n 2, 3, 4
 
+# the serial tests in two processes (pytest-xdist), each test file whole in one of them (its
+# module fixtures computed once): a serial solve uses one core.  PYTEST_WORKERS=0 runs them
+# in make's pytest itself (then -s shows a test's prints)
+PYTEST_WORKERS ?= 2
 test-serial: install
-	$(PY) -m pytest -m "not mpi" --durations=25 $(PYTEST_ARGS)
+	$(PY) -m pytest -m "not mpi" -n $(PYTEST_WORKERS) --dist loadfile --durations=25 $(PYTEST_ARGS)
 
 # What each rank count checks (recursive bisection of the base mesh, numbering.partition):
 # 2 ranks, every mpi test: one rank boundary; 5.1's leaflet (solid, lambda^fsi, lambda^c rows)

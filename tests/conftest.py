@@ -9,8 +9,15 @@ import os
 import sys
 import time
 
+#: What an MPI singleton (Open MPI 4) puts in its environment: a child that inherits it takes
+#: the parent's PMIx server for its own launcher (a child mpirun then exits at once)
+_SINGLETON = ("PMIX_", "ORTE_", "OMPI_APP_CTX_", "OMPI_MCA_ess", "OMPI_MCA_orte_", "OMPI_MCA_pmix")
+
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
+if "PYTEST_XDIST_WORKER" in os.environ:  # a worker of ``pytest -n``: its own MPI singleton,
+    for _var in [v for v in os.environ if v.startswith(_SINGLETON)]:  # not the one whose
+        del os.environ[_var]  # variables it inherited from the controlling pytest
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
@@ -79,3 +86,23 @@ def _petsc_cleanup():
     yield
     gc.collect()
     PETSc.garbage_cleanup()
+
+
+#: Test files that read one session fixture (regression/conftest.py: 5.1's first contact)
+#: and so run in one worker of ``pytest -n N --dist loadfile``, which computes it once
+ONE_WORKER = {"tests/regression/test_bileaflet.py": "tests/regression/test_slab.py"}
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_make_scheduler(config, log):
+    """``--dist loadfile`` (``make test-serial``) with the files of :data:`ONE_WORKER` as one."""
+    if config.getvalue("dist") != "loadfile":
+        return None
+    from xdist.scheduler import LoadFileScheduling
+
+    class Files(LoadFileScheduling):
+        def _split_scope(self, nodeid: str) -> str:
+            path = super()._split_scope(nodeid)
+            return ONE_WORKER.get(path, path)
+
+    return Files(config, log)
