@@ -76,9 +76,11 @@ def test_pressure_jump_near_its_limit(coarse):
     assert dp == pytest.approx(DP_LIMIT, rel=2e-2)
 
 
-def _shifted_runs(tmp, ends: str, h: float = 6e-4, n: int = 3, steps: int = 4):
+def _shifted_runs(tmp, ends: str, h: float = 6e-4, n: int = 3, steps: int = 3):
     """The FSI rigid leaflet (``runs/rigid_leaflet.toml``) on an ``h`` mesh, moved as a whole
-    by k h / n in x (probes with it), ``steps`` steps of Δt = 2 s: (Δp, F_x) per shift."""
+    by k h / n in x (probes with it), ``steps`` steps of Δt = 2 s: (Δp, F_x) per shift.  The
+    loads are steady after 3 steps (the 4th moves Δp by 7.5e-5, F_x by 2.1e-4 of themselves;
+    the 2nd is 0.65 % short of the 3rd, measured)."""
     from valvepetsc.timestepping import FSISimulation
 
     run = config.load("runs/rigid_leaflet.toml")
@@ -104,8 +106,9 @@ def spread(a: np.ndarray) -> np.ndarray:
 def test_loads_independent_of_the_leaflets_place(tmp_path):
     """Issue 9: Δp and the leaflet force F_x within 3 % when the leaflet moves by a third
     and two thirds of an element (0.6 mm mesh, about 1.7 elements across the 1 mm gap;
-    measured 1.8 % and 1.6 %).  The paper's cut (ends = "cut": an uncoupled last piece
-    at the tip) scatters by 35 % on the same runs: the measure can tell."""
+    measured 1.60 % and 1.65 %, the same to 2e-5 after 4 steps).  The paper's cut (ends =
+    "cut": an uncoupled last piece at the tip) scatters by 40 % and 43 % on the same runs:
+    the measure can tell."""
     vertex = spread(_shifted_runs(tmp_path, "vertex"))
     cut = spread(_shifted_runs(tmp_path, "cut"))
     print(f"spread of (dp, F_x): tip as a vertex {vertex}, paper's cut {cut}")
