@@ -10,6 +10,13 @@ for one more step h (the corrector, whose estimate the runner takes,
 leaflet's nodes of the corrector less the reference, in units of the leaflet's size (the
 estimate's units).  Printed: per h both errors and their ratio, and the observed orders
 (log-log slope between successive h and fitted over all).  Runs in ``out/step_error``.
+
+``--frozen D``: the same on the frozen cut (the coupled step on the mesh of t = 0, never re-cut:
+``studies/time_order.py``'s ``frozen`` hook), every h from one history: a run of steps D to
+t0 + max h gives x(t0 − h), x(t0) and the rates over h (the state at t0 with the step before it
+h long), then one step h against that run at t0 + h (the true local error; D ≤ h/4).  Each h
+then starts from the same solution, where with its own march to t0 each h starts from its own
+(BDF2 keeps more of the leaflet's ~360 Hz ringing the shorter the step, docs/time-steps.md).
 """
 
 from __future__ import annotations
@@ -26,6 +33,7 @@ petsc4py.init(sys.argv[:1])
 from mpi4py import MPI  # noqa: E402
 
 from valvepetsc import config, stepsize  # noqa: E402
+from time_order import frozen  # noqa: E402
 from valvepetsc.timestepping import FSISimulation  # noqa: E402
 
 OUT = Path("out/step_error")
@@ -55,15 +63,54 @@ def errors(h: float, t0: float, atol: float | None) -> tuple[float, float]:
     return est, stepsize.rms(one.state.xs - ref.state.xs, one.size)
 
 
+def frozen_errors(hs: list[float], t0: float, d: float) -> list[tuple[float, float]]:
+    """(estimated, true) local error of one BDF2 step h on the frozen cut, for every h of
+    ``hs`` from the history of one frozen run of steps ``d`` (which gives the true value)."""
+    run = config.load("runs/slab_contact.toml")
+    run = replace(run, snapshots=(), time=replace(run.time, scheme="bdf2", save_every=None),
+                  checkpoint=replace(run.checkpoint, every=10**9))
+
+    def sim(name: str, dt: float, t_end: float) -> FSISimulation:
+        return FSISimulation(replace(run, output=OUT / "frozen" / name, time=replace(run.time, dt=dt, t_end=t_end)),
+                             MPI.COMM_WORLD, verbose=False)
+
+    n0, ks = round(t0 / d), [round(h / d) for h in hs]
+    fine = sim("fine", d, t0 + max(hs))
+    mesh, hook, kept = fine.adapted, frozen(fine), {}
+
+    def keep(solved, row):
+        hook(solved, row)
+        if fine.state.step in {n0, *(n0 - k for k in ks), *(n0 + k for k in ks)}:
+            kept[fine.state.step] = fine.state
+
+    fine.run(after_step=keep)
+    now, rows = kept[n0], []
+    for h, k in zip(hs, ks):
+        before = kept[n0 - k]
+        start = replace(now, xs_old=before.xs, a_old=before.a, own_old=before.own, dt_old=h, du=(now.u - before.u) / h,
+                        dus=(now.us - before.us) / h, dlc=(now.lc - before.lc) / h)
+        one = sim(f"h{h:g}", h, t0 + h)
+        one.state, one.adapted = start, mesh
+        one.run(n_steps=1)
+        rows.append((one.estimate(start, one.state.xs, h, 1.0), stepsize.rms(one.state.xs - kept[n0 + k].xs, one.size)))
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--t0", type=float, default=0.016)
     ap.add_argument("--steps", default="4e-3,2e-3,1e-3,5e-4")
     ap.add_argument("--snes-atol", type=float, default=None, help="Newton's tolerance (× the field scales)")
+    ap.add_argument("--frozen", type=float, default=None, metavar="D",
+                    help="the frozen cut, every h from the history of one run of steps D (s)")
     a = ap.parse_args()
     hs = [float(s) for s in a.steps.split(",")]
-    rows = [errors(h, a.t0, a.snes_atol) for h in hs]
-    print(f"5.1's approach, t0 = {a.t0:g} s; errors: rms over the leaflet's nodes / its size")
+    if a.frozen is not None and any(h < 4 * a.frozen * (1 - 1e-9) or abs(h / a.frozen - round(h / a.frozen)) > 1e-6
+                                    for h in hs):
+        ap.error(f"--frozen {a.frozen:g}: every step must be a multiple of it, at least 4 times it")
+    rows = [errors(h, a.t0, a.snes_atol) for h in hs] if a.frozen is None else frozen_errors(hs, a.t0, a.frozen)
+    what = "" if a.frozen is None else f", frozen cut, one history (steps {a.frozen * 1e3:g} ms)"
+    print(f"5.1's approach, t0 = {a.t0:g} s{what}; errors: rms over the leaflet's nodes / its size")
     print(f"{'dt (ms)':>9s} {'estimate':>11s} {'true':>11s} {'est/true':>9s} {'order est':>10s} {'order true':>10s}")
     for i, (h, (e, t)) in enumerate(zip(hs, rows)):
         oe = ot = ""
