@@ -149,6 +149,10 @@ pressure-wave: install      ## pressure wave in a compliant half-channel (issue 
 step-error: install         ## the error-controlled steps' local error estimate on 5.1's approach against Δt/8 steps: order and ratio (issue 28, studies/step_error.py, docs/time-steps.md)
 	$(PY) studies/step_error.py $(ARGS)
 
+.PHONY: step-study
+step-study: install         ## 5.1 to 0.13 s at two tolerances against fixed-step BDF2 (0.0625 ms): contact, peak dp, closed-phase rms (issue 28, studies/step_study.py, docs/time-steps.md)
+	$(PY) studies/step_study.py $(ARGS)
+
 .PHONY: time-order
 time-order: install         ## which part of 5.1's coupled BDF2 step sets its order in Δt: the fluid alone, the coupled step on a frozen cut, the full step (issue 28, studies/time_order.py, docs/time-steps.md)
 	$(PY) studies/time_order.py $(ARGS)
