@@ -19,6 +19,12 @@ Every solver choice is a PETSc option under the solver's prefix (``-snes_*``, ``
     that Jacobian; otherwise a new Jacobian is assembled and factorised.  θ = 0
     refactorises every iteration (plain Newton).  A kept factorisation costs no
     Jacobian: the residual is then evaluated alone.
+``-newton_reuse_growth`` g (default :data:`GROWTH`)
+    An iterate that a kept factorisation gave is dropped when a field that is not yet
+    converged grew by more than the factor g: Newton returns to the iterate before and
+    factorises there (the dropped iterate still counts as an iteration).  0: every iterate
+    is taken.  With the ``basic`` line search only (the others would judge the next step
+    by the dropped iterate's norm).
 ``-newton_scale_<field>`` (one per field of the layout, :attr:`~valvepetsc.layout.Layout.fields`)
     Override a field's residual scale (below).
 ``-solver NAME`` (default ``lu``), ``-al_gamma`` γ (default 0)
@@ -65,6 +71,10 @@ Reason = PETSc.SNES.ConvergedReason
 CYCLE_PERIOD, CYCLE_RTOL = 4, 1e-3
 #: the fields whose change moves the Jacobian (the factorisation-reuse safeguard)
 STATE_FIELDS = ("uf", "us")
+#: ``-newton_reuse_growth``'s default: drop an iterate whose residual grew at all.  On 5.1
+#: (steps 4–203) it fires twice with a fibre leaflet (step 120: 7 iterations instead of 10,
+#: a kept factorisation's iterate ×6.7) and never with the neo-Hookean one (measured).
+GROWTH = 1.0
 #: A field's round-off floor, in units of ε s_f √n_f: the residual a rounded state leaves.
 #: Measured: 2.1 on Cook's membrane at N = 128 (solid rows, G L = 76.8: ‖F_us‖ stagnates at
 #: 1.3e-11 above snes_atol · G L = 7.7e-12), 6 on the rigid leaflet's solid rows (G = 1e9:
@@ -91,7 +101,8 @@ class NewtonResult:
     x: np.ndarray
     its: int
     history: np.ndarray  # ‖F‖ per iteration
-    timings: dict  # assemble (s), n_assemble (evaluations), n_jacobian (Jacobians factorised), total, linear;
+    timings: dict  # assemble (s), n_assemble (evaluations), n_jacobian (Jacobians factorised), n_dropped
+    # (iterates dropped, -newton_reuse_growth), total, linear;
     # (condensed: setup, the factorisations or preconditioner set-ups; solve, their solves)
     fields: dict  # field → ‖F_f‖ at the end (the per-field stopping test)
     linear_its: np.ndarray  # the linear solver's iterations, per Newton iteration
@@ -184,17 +195,18 @@ class _Context:
     modified Newton watches)."""
 
     def __init__(self, assembler, system, X, set_jacobian, test: _FieldTest, theta: float,
-                 sigma: float, solver=None):
+                 sigma: float, growth: float, solver=None):
         self.assembler, self.system, self.solver = assembler, system, solver
         self.set_jacobian = set_jacobian
         self.gather = vp.Gather(X, assembler.numbering.perm)
-        self.test, self.theta, self.sigma = test, theta, sigma
+        self.test, self.theta, self.sigma, self.growth = test, theta, sigma, growth
+        self.before = None  # (X, F, x) of the iterate a kept factorisation stepped from
         self.state = [assembler.layout.field_slice(f) for f in STATE_FIELDS]
         self.x_cached = self.jac = None
         self.x_factor = self.switches = None
         self.x_iterate = None  # the last iterate
         self.step = self.trial_step = np.inf  # relative change of the state fields
-        self.timings = {"assemble": 0.0, "n_assemble": 0, "n_jacobian": 0}
+        self.timings = {"assemble": 0.0, "n_assemble": 0, "n_jacobian": 0, "n_dropped": 0}
 
     def _relative_step(self, x: np.ndarray) -> float:
         """max over the state fields of ‖x_f − x_f(last iterate)‖ / ‖x_f‖ (inf for a
@@ -214,9 +226,26 @@ class _Context:
         if self.solver is not None and self.solver.failure:
             return Reason.DIVERGED_LINEAR_SOLVE  # the last step came from a failed linear solve
         reason = self.test(snes, its, norms)
+        if self.before is not None and reason <= 0 and self._grew():
+            return self._drop(snes)
         self.step = self.trial_step if its else np.inf
         self.x_iterate = self.x_cached
         return reason
+
+    def _grew(self) -> bool:
+        """Whether the iterate a kept factorisation gave grew beyond ``growth``."""
+        return self.test.contraction() > self.growth
+
+    def _drop(self, snes):
+        """Return to the iterate before the last step and factorise there."""
+        X, F, self.x_iterate = self.before
+        snes.getSolution().setArray(X)
+        snes.getFunction()[0].setArray(F)
+        self.test.norms.pop()
+        self.before = self.x_factor = None
+        self.step = np.inf
+        self.timings["n_dropped"] += 1
+        return Reason.ITERATING
 
     def _evaluate(self, x: np.ndarray, jacobian: bool) -> np.ndarray:
         t0 = perf_counter()
@@ -255,7 +284,10 @@ class _Context:
 
     def jacobian(self, snes, X, J, P):
         x = self.gather(X)
+        self.before = None
         if self._keep(x):
+            if self.growth > 0:
+                self.before = (X.getArray(readonly=True).copy(), snes.getFunction()[0].getArray(readonly=True).copy(), x)
             return  # P unchanged: PETSc keeps its factorisation
         if self.jac is None or not np.array_equal(x, self.x_cached):
             self._evaluate(x, True)
@@ -318,6 +350,8 @@ def solve(assembler, x0: np.ndarray, options: Mapping[str, object] | None = None
         system = assembler.system(condense, like=reuse.system if reuse is not None else None)
         theta = opts.getReal(prefix + "newton_reuse_contraction", 0.0)
         sigma = opts.getReal(prefix + "newton_reuse_step", 0.1)
+        basic = opts.getString(prefix + "snes_linesearch_type", "basic") == "basic"
+        growth = opts.getReal(prefix + "newton_reuse_growth", GROWTH) if basic else 0.0
         test = _FieldTest(layout, numbering, scales or {}, opts, prefix)
         snes = PETSc.SNES().create(comm=comm)
         snes.setOptionsPrefix(prefix)
@@ -339,7 +373,7 @@ def solve(assembler, x0: np.ndarray, options: Mapping[str, object] | None = None
         else:
             solver = vp.CSRMatrix(system.pattern, comm)
             J, set_jacobian = solver.mat, lambda jac: solver.set(jac.data)
-        ctx = _Context(assembler, system, X, set_jacobian, test, theta, sigma,
+        ctx = _Context(assembler, system, X, set_jacobian, test, theta, sigma, growth,
                        solver if system.n_condensed else None)
         snes.setFunction(ctx.residual, F)
         snes.setJacobian(ctx.jacobian, J)

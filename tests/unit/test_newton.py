@@ -126,6 +126,25 @@ def test_kept_factorisation_reaches_the_same_solution(theta):
     assert np.max(np.abs(lagged.x - plain.x)) <= 1e-10 * np.max(np.abs(plain.x))
 
 
+def test_an_iterate_that_grew_on_a_kept_factorisation_is_dropped():
+    """``-newton_reuse_growth``: at Re ≈ 200 the kept factorisation's second step makes the
+    residual grow (3.4e-2 → 4.2e-2, measured); that iterate is dropped and Newton factorises
+    at the one before: one factorisation fewer, the same solution; with 0 it is taken."""
+    asm, term = cavity()
+    term.eta = 0.005
+    x0 = np.zeros(asm.layout.size)
+    opts = {"snes_rtol": 0, "snes_atol": 1e-12, "newton_reuse_contraction": 0.5, "newton_reuse_step": 10.0}
+    plain = newton.solve(asm, x0, {"snes_rtol": 0, "snes_atol": 1e-12})
+    taken = newton.solve(asm, x0, {**opts, "newton_reuse_growth": 0})
+    dropped = newton.solve(asm, x0, {**opts, "newton_reuse_growth": 1})
+    assert taken.timings["n_dropped"] == 0 and taken.history[2] > taken.history[1]
+    assert dropped.timings["n_dropped"] == 1
+    assert dropped.history[2] == taken.history[2] and dropped.history[3] < dropped.history[1]  # from x1 again
+    assert dropped.timings["n_jacobian"] < taken.timings["n_jacobian"]
+    for r in (taken, dropped):
+        assert np.max(np.abs(r.x - plain.x)) <= 1e-10 * np.max(np.abs(plain.x))
+
+
 def test_stiff_field_does_not_leave_the_fluid_loose():
     """Issue 9: one absolute tolerance on the whole residual, sized for a stiff block
     (1e-12 G), stops while the fluid rows are still far from converged; the per-field
