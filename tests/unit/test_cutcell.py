@@ -220,6 +220,56 @@ def test_closed_curves_invariants(curve, eps_hat):
     assert am.free_ends == ()
 
 
+# draws of test_closed_curves_invariants that failed before merge_corners: ε̂ moves a base
+# vertex next to a node where γ^s turns by 21-34° (all but the fourth), or onto γ^s leaving
+# it almost along an edge (the fourth), and γ^s then crosses both of the vertex's edges in
+# one triangle close to it: a corner child of 1e-6 … 9e-5 of its parent (floor 1e-4)
+CORNERS = [
+    ((0.4850882750870776, 0.4850882750870776), 0.287109375, 0.115234375, 4, 0.0, 8, 0.6015625),
+    ((0.519049315322438, 0.5022040774928548), 0.21768065413582305, 0.14332580913664714, 4,
+     0.6967424994571434, 9, 0.865632139938717),
+    ((0.46768056327522034, 0.40202317993655645), 0.2854968733149876, 0.11627183587773843, 4,
+     4.790423863256403, 10, 0.9574649987157924),
+    ((0.4333563543159861, 0.4806380186247409), 0.17184516925760818, 0.12455332268522419, 4,
+     6.185433557732873, 9, 0.8721284969944787),
+    ((0.5339876389674781, 0.5239142510309804), 0.15301061593471785, 0.19323416281956818, 4,
+     5.4181503496555745, 38, 0.958179344586898),
+]
+
+
+@pytest.mark.parametrize("args", CORNERS, ids=range(len(CORNERS)))
+def test_corner_cut_next_to_a_vertex_on_the_curve_is_that_vertex(args):
+    """Two cuts at a vertex on γ^s cutting off less than NEAR_TOL of a triangle: the nearer
+    one, the vertex's neighbour along γ^s, is the vertex (merge_corners), no sliver."""
+    c = closed_curve(*args)
+    for eps_hat in (0.45, 0.5):
+        am = adapt(BASE, c, eps_hat, smoothing=None)
+        check_invariants(BASE, am, eps_hat, smoothed=False)
+        assert am.free_ends == ()
+
+
+def test_corner_cut_merged_is_the_one_next_to_the_vertex():
+    """γ^s crosses edge v–a at 0.002 of its length from v, then v–b at 0.004, then passes
+    through v: the cut next to v along γ^s (on v–b, the farther one) is v, so the corner
+    child of 8e-6 goes and γ^f runs along v–a from the cut on it to v."""
+    X = BASE.points
+    v = np.flatnonzero(np.all(np.abs(X - 0.5) < 0.6 * H, axis=1))[0]
+    tri = BASE.triangles[np.flatnonzero((BASE.triangles == v).any(axis=1))[0]]
+    i = np.flatnonzero(tri == v)[0]
+    a, b = tri[(i + 1) % 3], tri[(i + 2) % 3]
+    xa, xb = X[v] + 0.002 * (X[a] - X[v]), X[v] + 0.004 * (X[b] - X[v])
+    u = (xa - xb) / np.linalg.norm(xa - xb)
+    out = (X[a] - X[v]) / np.linalg.norm(X[a] - X[v]) + (X[b] - X[v]) / np.linalg.norm(X[b] - X[v])
+    c = Curve.from_polyline([xa + 0.25 * u, xb - 0.5 * np.linalg.norm(xa - xb) * u, X[v],
+                             X[v] - 0.25 * out / np.linalg.norm(out)])
+    for eps_hat in (0.05, 0.2):
+        am = adapt(BASE, c, eps_hat, smoothing=None)
+        check_invariants(BASE, am, eps_hat, smoothed=False)
+        cut_at = BASE.edges[am.cut_edges]
+        assert np.any(np.all(np.sort(cut_at, axis=1) == np.sort([v, a]), axis=1))
+        assert not np.any(np.all(np.sort(cut_at, axis=1) == np.sort([v, b]), axis=1))
+
+
 @settings(max_examples=50, deadline=None)
 @given(st.one_of(open_curves, closed_curves), st.floats(0.1, 0.5))
 def test_invariants_with_smoothing(curve, eps_hat):

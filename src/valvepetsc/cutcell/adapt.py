@@ -50,7 +50,8 @@ import numpy as np
 
 from valvepetsc.cutcell.curve import Curve, CutCellError, _line_roots, _segment_bboxes
 from valvepetsc.cutcell.ends import follow, insert_end
-from valvepetsc.cutcell.intersect import MERGE_TOL, NEAR_TOL, apply_eps_rule, merge_hits, vertex_kinds
+from valvepetsc.cutcell.intersect import (MERGE_TOL, NEAR_TOL, apply_eps_rule, merge_corners, merge_hits,
+                                         vertex_kinds)
 from valvepetsc.cutcell.locate import Locator
 from valvepetsc.cutcell.smooth import SmoothingOptions, layers_from, smooth, vertex_graph
 from valvepetsc.cutcell.split import NCAND, TEMPLATES, split_triangles
@@ -596,7 +597,9 @@ def _add_sag(sag, X, chain, c):
 def _cut_curve(mesh, bd, X, c, preset, locked, barrier, reach, eps_hat, min_area_ratio,
                max_pass, keep_chords=False):
     """Cut ``mesh`` (positions ``X``) along one curve: ε̂ rule, new nodes, split (§4.1.1);
-    with ``keep_chords`` no cut inside an edge that γ^s follows (:func:`_keep_chords`).
+    with ``keep_chords`` no cut inside an edge that γ^s follows (:func:`_keep_chords`);
+    no corner of less than ``NEAR_TOL`` cut off at a vertex on γ^s
+    (:func:`~valvepetsc.cutcell.intersect.merge_corners`).
 
     ``preset`` : (vertex, segment, s) of the ends that vertices already sit at;
     ``locked`` : vertices on other curves, each merged into this one within ``reach``
@@ -629,6 +632,7 @@ def _cut_curve(mesh, bd, X, c, preset, locked, barrier, reach, eps_hat, min_area
     )
     if keep_chords and not c.closed:
         _keep_chords(cut, sg, ss, E0, S, on_seg, on_s)
+    merge_corners(cut, tt, sg, ss, T0, E0, TE0, on_seg, on_s, locked, m, c.closed)
     # vertex hits: snap interior ones exactly onto γ^s (not those on an earlier curve)
     hit = np.flatnonzero(on_seg >= 0)
     snap = hit[(bd.vkind[hit] == 0) & ~locked[hit]]

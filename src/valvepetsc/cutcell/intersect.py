@@ -9,6 +9,12 @@ Our reading of the rule, made robust and deterministic:
   γ^s if interior) and counts as moved.  An intersection within ``1e-3`` of an end that
   already lies on γ^s is dropped: the curve grazes that vertex and recrosses the edge
   below the mesh's resolution (a second intersection of the edge; we take the vertex).
+  The same holds for two cuts (:func:`merge_corners`): where both edges of a triangle
+  at a vertex on γ^s are cut and the corner they cut off is less than ``1e-3`` of the
+  triangle (the product of their relative distances from the vertex), the nearer one is
+  that vertex, if it is the vertex's neighbour along γ^s: the curve passes round the
+  vertex below the mesh's resolution (a vertex moved next to a node where γ^s turns, or
+  a curve leaving the vertex almost along one of its edges).
 * An end of an open curve lying on a wall edge (within ``END_TOL`` of its length, on
   either side: the tip in contact, the wall line at round-off) is an intersection of
   that edge at the curve end, as if the curve crossed the wall there.  γ^s points within
@@ -487,3 +493,77 @@ def vertex_kinds(P, E, ebound, etag, nv):
         else:
             kind[v] = 2
     return kind
+
+
+@njit(cache=True)
+def _next_to(c, v, prev, nxt, tau, m, closed):
+    """Whether γ^s point c is v's neighbour along the curve and not an open curve's end."""
+    return (prev[c] == v or nxt[c] == v) and (closed or 0.0 < tau < m)
+
+
+@njit(cache=True)
+def merge_corners(cut, tt, sg, ss, T, E, TE, on_seg, on_s, locked, m, closed):
+    """Drop (in ``cut``) the intersections that cut off less than ``NEAR_TOL`` of a
+    triangle's corner at a vertex on γ^s: the graze rule for two cuts (module doc).
+
+    Where both edges of triangle t at its vertex v on γ^s are cut, at relative distances
+    d1, d2 from v, the split (:mod:`~valvepetsc.cutcell.split`) makes the corner child
+    (c1, v, c2) of d1·d2 of t's area.  Below ``NEAR_TOL`` a cut next to v along γ^s (no
+    γ^s point between them; γ^s places ``sg + ss`` of the cuts, ``on_seg + on_s`` of the
+    vertices, ``m`` segments) is v, the nearer if both are: its other neighbour shares a
+    triangle of the cut's edge, hence one with v, so γ^f stays a chain.  Not an open
+    curve's end (on a wall edge): an end is a point of its own; not at a vertex of an
+    earlier curve (``locked``): the cuts there beyond ``merge_hits``' reach are the film
+    between the two curves.
+    """
+    nv = on_seg.shape[0]
+    ne = E.shape[0]
+    # γ^s points in curve order (as adapt._cut_curve orders them): v → v, cut e → nv + e
+    n = 0
+    key = np.empty(nv + ne, dtype=np.int64)
+    tau = np.empty(nv + ne)
+    for v in range(nv):
+        if on_seg[v] >= 0:
+            key[n] = v
+            tau[n] = on_seg[v] + on_s[v]
+            n += 1
+    for e in range(ne):
+        if cut[e]:
+            key[n] = nv + e
+            tau[n] = sg[e] + ss[e]
+            n += 1
+    key, tau = key[:n], tau[:n]
+    if closed:
+        tau[tau >= m] = 0.0
+    order = np.argsort(tau, kind="mergesort")
+    prev = np.full(nv + ne, -1, dtype=np.int64)
+    nxt = np.full(nv + ne, -1, dtype=np.int64)
+    for i in range(n - 1):
+        nxt[key[order[i]]] = key[order[i + 1]]
+        prev[key[order[i + 1]]] = key[order[i]]
+    if closed and n > 2:
+        nxt[key[order[n - 1]]] = key[order[0]]
+        prev[key[order[0]]] = key[order[n - 1]]
+    for t in range(T.shape[0]):
+        for i in range(3):
+            v = T[t, i]
+            e1 = TE[t, i]  # local edge i joins vertices i, i + 1; edge i + 2 joins i + 2, i
+            e2 = TE[t, (i + 2) % 3]
+            if on_seg[v] < 0 or locked[v] or not cut[e1] or not cut[e2]:
+                continue
+            d1 = tt[e1] if E[e1, 0] == v else 1.0 - tt[e1]
+            d2 = tt[e2] if E[e2, 0] == v else 1.0 - tt[e2]
+            if d1 * d2 >= NEAR_TOL:
+                continue
+            # the cuts next to v along γ^s (not an open curve's end: a point of its own)
+            ok1 = _next_to(nv + e1, v, prev, nxt, sg[e1] + ss[e1], m, closed)
+            ok2 = _next_to(nv + e2, v, prev, nxt, sg[e2] + ss[e2], m, closed)
+            if not (ok1 or ok2):
+                continue
+            e = e1 if (ok1 and (not ok2 or d1 < d2 or (d1 == d2 and e1 < e2))) else e2
+            c = nv + e
+            cut[e] = False
+            if prev[c] >= 0:
+                nxt[prev[c]] = nxt[c]
+            if nxt[c] >= 0:
+                prev[nxt[c]] = prev[c]
