@@ -14,6 +14,8 @@ export OMPI_MCA_rmaps_base_oversubscribe := 1
 export OMP_NUM_THREADS := 1
 export OPENBLAS_NUM_THREADS := 1
 export NUMBA_CACHE_DIR := $(CURDIR)/.numba_cache
+# the same hypothesis examples every run (tests/conftest.py; HYPOTHESIS_PROFILE=default draws anew)
+export HYPOTHESIS_PROFILE ?= ci
 MPIRUN := mpirun -n 2
 PETSC_OPTIONS_ARG ?=
 # the targets run their experiment again (an earlier run's output folder is replaced);

@@ -21,8 +21,18 @@ if "PYTEST_XDIST_WORKER" in os.environ:  # a worker of ``pytest -n``: its own MP
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from hypothesis import settings  # noqa: E402
 from mpi4py import MPI
 from petsc4py import PETSc
+
+#: Hypothesis profiles, chosen by ``HYPOTHESIS_PROFILE``: ``ci`` (what ``make test`` runs)
+#: draws the same examples every run, so a failing CI is the change's, never a rare draw's;
+#: a plain ``pytest`` run draws new ones each time (and replays what failed from
+#: ``.hypothesis/``); ``search`` draws 30 times as many, to hunt counterexamples, which then
+#: become deterministic tests (``test_cutcell.CORNERS``).
+settings.register_profile("ci", derandomize=True, database=None)
+settings.register_profile("search", max_examples=3000)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 #: Seconds a rank whose test phase failed waits for the other ranks' outcomes before it
 #: takes them to be stuck in a collective call of that test, and ends the job

@@ -180,7 +180,8 @@ closed_curves = st.builds(
     st.integers(2, 4), st.floats(0, 2 * np.pi), st.integers(8, 40), st.floats(0.6, 1.0),
 ).filter(lambda c: resolved(c) and np.ptp(c.nodes, axis=0).min() >= 3 * H)
 
-FAST = settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+# the profile's number of examples (100; tests/conftest.py's "search" profile: 3000)
+FAST = settings(deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 
 
 @FAST
