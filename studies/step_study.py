@@ -1,7 +1,7 @@
 """5.1's closing, closed phase and release with error-controlled steps against a fixed-step
 BDF2 reference (issue 28, acceptance 2).
 
-    .venv/bin/python studies/step_study.py [--runs tol=2.5e-6,tol=6.25e-7]
+    .venv/bin/python studies/step_study.py [--runs tol=6.25e-7,tol=1.5625e-7]
         [--reference dt=6.25e-5] [--t-end 0.13] [--out out/step_study]
 
 ``runs/slab_contact.toml`` with ``scheme = "bdf2"`` to ``--t-end`` (past the release at
@@ -14,7 +14,7 @@ read, not run again: delete its folder to redo it.
 Printed per run: steps (rejected), Newton iterations, wall time, the contact episodes, the
 peak Δp and the closed-phase oscillation of Δp (rms about its 10 ms moving mean over
 0.06–0.11 s, :func:`valvepetsc.post.oscillation`, and its frequency).  Then each run against
-the reference and each run against the next (tol against tol/4): the first contact's start,
+the reference and each tolerance's run against the next's (tol against tol/4): the first contact's start,
 the last contact's end (ms), the peak Δp and the rms (%), each with the acceptance's bound
 (0.5 ms, 1 %, 5 %) and whether it holds.
 """
@@ -80,7 +80,7 @@ def compare(a: dict, b: dict) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", default="tol=2.5e-6,tol=6.25e-7")
+    ap.add_argument("--runs", default="tol=6.25e-7,tol=1.5625e-7")
     ap.add_argument("--reference", default="dt=6.25e-5")
     ap.add_argument("--t-end", type=float, default=0.13)
     ap.add_argument("--out", type=Path, default=Path("out/step_study"))
@@ -95,7 +95,8 @@ def main() -> None:
                              for t0, t1 in zip(f["starts"], [*f["ends"], None]))
         print(f"{s:>14s} {f['steps']:>7d} ({f['rejected']:>3d}) {f['newton']:7.2f} {f['wall']:9.0f} "
               f"{f['peak']:13.2f} {f['rms']:9.3f} {f['freq']:7.1f}  {episodes}")
-    pairs = [(s, a.reference) for s in specs] + list(zip(specs, specs[1:]))
+    tols = [s for s in specs if s.startswith("tol=")]
+    pairs = [(s, a.reference) for s in specs] + list(zip(tols, tols[1:]))
     print(f"\n{'pair':>30s}" + "".join(f" {k:>12s}" for k in BOUNDS) + "  holds")
     for x, y in pairs:
         d = compare(got[x], got[y])
